@@ -1,0 +1,54 @@
+"""Checkpoints: one orbax `CheckpointManager` behind a small interface.
+
+A checkpoint holds the train state (params, optimiser state, step), the run's
+base RNG key and a JSON record of the data-iterator position; training in a
+workdir that has one resumes from the latest by itself.
+"""
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+
+class Checkpointer:
+  def __init__(self, workdir: str, max_to_keep: int = 3):
+    self.directory = os.path.abspath(os.path.join(workdir, "checkpoints"))
+    self._mngr = ocp.CheckpointManager(
+        self.directory,
+        options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True,
+                                             enable_async_checkpointing=False),
+        item_names=("state", "meta"))
+
+  def latest_step(self) -> int | None:
+    return self._mngr.latest_step()
+
+  def all_steps(self) -> list[int]:
+    return list(self._mngr.all_steps())
+
+  def save(self, step: int, state: Any, rng: jax.Array, meta: dict) -> None:
+    tree = {"params": state.params, "opt_state": state.opt_state, "step": state.step,
+            "rng": jax.random.key_data(rng) if jax.dtypes.issubdtype(rng.dtype, jax.dtypes.prng_key) else rng}
+    self._mngr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(tree),
+                                                  meta=ocp.args.JsonSave(meta)))
+    self._mngr.wait_until_finished()
+
+  def restore(self, state: Any, rng: jax.Array, step: int | None = None) -> tuple[Any, jax.Array, dict]:
+    """Restore into the structure of `state` (a freshly initialised TrainState)."""
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError(f"no checkpoint in {self.directory}")
+    target = {"params": state.params, "opt_state": state.opt_state, "step": state.step,
+              "rng": rng}
+    abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, target)
+    got = self._mngr.restore(step, args=ocp.args.Composite(
+        state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
+    tree = got["state"]
+    new_state = state.replace(params=tree["params"], opt_state=tree["opt_state"], step=tree["step"])
+    return new_state, tree["rng"], dict(got["meta"])
+
+  def close(self) -> None:
+    self._mngr.close()

@@ -1,0 +1,37 @@
+"""Fail at start, naming the config key, instead of deep inside a jitted function."""
+from __future__ import annotations
+
+from stylepred_jax.data import known_datasets
+from stylepred_jax.models import MODELS
+
+
+class ConfigError(ValueError):
+  pass
+
+
+def _need(cond: bool, key: str, msg: str):
+  if not cond:
+    raise ConfigError(f"config.{key}: {msg}")
+
+
+def validate(config) -> None:
+  """Check the keys every experiment relies on; raise ConfigError naming the first bad one."""
+  _need(config.data.name in known_datasets(), "data.name",
+        f"{config.data.name!r} is not a known dataset; expected one of {list(known_datasets())}")
+  _need(config.model.name in MODELS, "model.name",
+        f"{config.model.name!r} is not a known model; expected one of {list(MODELS)}")
+  _need(int(config.model.num_cond) >= 2, "model.num_cond",
+        f"N must be >= 2 (the temporal encoder splits the window into two "
+        f"interleaved sequences), got {config.model.num_cond}")
+  _need(int(config.eval.horizon) >= 1, "eval.horizon",
+        f"must be >= 1 frame, got {config.eval.horizon}")
+  _need(int(config.eval.past) >= int(config.model.num_cond), "eval.past",
+        f"must be >= model.num_cond={config.model.num_cond}, got {config.eval.past}")
+  _need(int(config.train.unroll) >= 1, "train.unroll", f"K must be >= 1, got {config.train.unroll}")
+  _need(int(config.train.batch_size) >= 1, "train.batch_size",
+        f"must be >= 1, got {config.train.batch_size}")
+  _need(float(config.train.learning_rate) > 0, "train.learning_rate", "must be > 0")
+  _need(int(config.train.num_steps) > 0 or int(config.train.num_epochs) > 0, "train.num_steps",
+        "set train.num_steps or train.num_epochs > 0")
+  for k in ("kl", "pre", "recon", "smooth"):
+    _need(k in config.train.loss_weights, f"train.loss_weights.{k}", "missing loss weight")

@@ -1,0 +1,39 @@
+"""Datasets: each builder turns `config.data` into a `MotionDataset`."""
+from __future__ import annotations
+
+from typing import Callable
+
+from stylepred_jax.data.pipeline import MotionDataset, split_by_clip
+
+_BUILDERS: dict[str, Callable] = {}
+
+
+def register(name: str):
+  def deco(fn):
+    _BUILDERS[name] = fn
+    return fn
+  return deco
+
+
+def known_datasets() -> tuple[str, ...]:
+  _load_builtin()
+  return tuple(sorted(_BUILDERS))
+
+
+def _load_builtin():
+  # Importing registers the builders.
+  from stylepred_jax.data import synthetic_dataset  # noqa: F401
+  try:
+    from stylepred_jax.data import h36m  # noqa: F401
+  except ImportError:
+    pass
+
+
+def build_dataset(data_config) -> MotionDataset:
+  """`config.data` -> MotionDataset; unknown `config.data.name` is an error."""
+  _load_builtin()
+  name = data_config.name
+  if name not in _BUILDERS:
+    raise ValueError(f"config.data.name={name!r} is not a known dataset; "
+                     f"expected one of {sorted(_BUILDERS)}")
+  return _BUILDERS[name](data_config)

@@ -1,0 +1,180 @@
+"""Clips -> normalisation statistics (train split only) -> windows -> batches.
+
+Batches come from a numpy generator whose whole state is one integer, the
+global step: epoch `e` visits the windows in the permutation drawn from
+`default_rng([seed, e])`, so resuming at step `s` replays exactly what an
+uninterrupted run would have seen from step `s` on.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from stylepred_jax.layout import FrameLayout
+
+
+@dataclasses.dataclass
+class MotionDataset:
+  """Clips of one dataset, split by clip.
+
+  `clips[split]` is a list of (T_i, D) float32 arrays in `layout` order,
+  `labels[split]` the style (or action) index of each clip, `names[split]`
+  a human-readable id per clip.
+  """
+  name: str
+  layout: FrameLayout
+  fps: float
+  label_names: tuple[str, ...]
+  clips: dict[str, list[np.ndarray]]
+  labels: dict[str, list[int]]
+  names: dict[str, list[str]]
+
+
+def split_by_clip(labels: Sequence[int], seed: int, ratios=(5, 1, 1)) -> dict[str, list[int]]:
+  """Seeded train/val/test split of clip indices, by clip, within each label.
+
+  Each label's clips are shuffled and cut in proportion `ratios`, with at
+  least one test and one validation clip when the label has three or more.
+  """
+  labels = np.asarray(labels)
+  rng = np.random.default_rng(seed)
+  out = {"train": [], "val": [], "test": []}
+  total = float(sum(ratios))
+  for lab in np.unique(labels):
+    idx = rng.permutation(np.flatnonzero(labels == lab))
+    n = len(idx)
+    n_test = max(1, int(round(n * ratios[2] / total))) if n >= 3 else 0
+    n_val = max(1, int(round(n * ratios[1] / total))) if n >= 3 else 0
+    n_train = n - n_val - n_test
+    out["train"] += idx[:n_train].tolist()
+    out["val"] += idx[n_train:n_train + n_val].tolist()
+    out["test"] += idx[n_train + n_val:].tolist()
+  return {k: sorted(v) for k, v in out.items()}
+
+
+@dataclasses.dataclass(frozen=True)
+class Normalizer:
+  """Per-dimension z-scoring; dimensions with train std < `min_std` are dropped.
+
+  Dropped dimensions are re-inserted at their training mean by `denormalize`
+  (the Martinez convention, SPEC s.3).
+  """
+  mean: np.ndarray
+  std: np.ndarray
+  kept: np.ndarray  # int indices of kept dims
+
+  @classmethod
+  def fit(cls, clips: Sequence[np.ndarray], min_std: float = 1e-4) -> "Normalizer":
+    if not clips:
+      raise ValueError("cannot fit normalisation statistics: the train split has no clips")
+    x = np.concatenate([np.asarray(c, np.float64) for c in clips], 0)
+    mean, std = x.mean(0), x.std(0)
+    kept = np.flatnonzero(std >= min_std)
+    std = np.where(std < min_std, 1.0, std)
+    return cls(mean.astype(np.float32), std.astype(np.float32), kept.astype(np.int32))
+
+  def normalize(self, x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, np.float32)
+    return ((x - self.mean) / self.std)[..., self.kept]
+
+  def denormalize(self, y):
+    """Works on numpy or jax arrays: (..., len(kept)) -> (..., D)."""
+    import jax.numpy as jnp
+    xp = jnp if not isinstance(y, np.ndarray) else np
+    full = xp.broadcast_to(xp.asarray(self.mean), y.shape[:-1] + self.mean.shape)
+    vals = y * self.std[self.kept] + self.mean[self.kept]
+    if xp is np:
+      full = full.copy()
+      full[..., self.kept] = vals
+      return full
+    return full.at[..., self.kept].set(vals)
+
+  def reduced_layout(self, layout: FrameLayout) -> FrameLayout:
+    return layout.select(self.kept)
+
+  def state_dict(self) -> dict[str, list]:
+    return dict(mean=self.mean.tolist(), std=self.std.tolist(), kept=self.kept.tolist())
+
+  @classmethod
+  def from_state_dict(cls, d) -> "Normalizer":
+    return cls(np.asarray(d["mean"], np.float32), np.asarray(d["std"], np.float32),
+               np.asarray(d["kept"], np.int32))
+
+
+class WindowSampler:
+  """All windows of `length` frames (stride 1) of a list of clips, in batches.
+
+  The frames of all clips live in one contiguous array; a window is a start
+  offset into it, so a batch is one fancy-indexing gather.
+  """
+
+  def __init__(self, clips: Sequence[np.ndarray], labels: Sequence[int], length: int,
+               batch_size: int, seed: int):
+    if length < 2:
+      raise ValueError(f"window length must be >= 2, got {length}")
+    self.length, self.batch_size, self.seed = length, batch_size, seed
+    starts, labs, offset = [], [], 0
+    for clip, lab in zip(clips, labels):
+      n = len(clip) - length + 1
+      if n > 0:
+        starts.append(offset + np.arange(n))
+        labs.append(np.full(n, lab))
+      offset += len(clip)
+    if not starts:
+      raise ValueError(f"no clip is at least {length} frames long; lower "
+                       f"config.model.num_cond or config.train.unroll")
+    self.frames = np.concatenate(clips, 0).astype(np.float32)
+    self.starts = np.concatenate(starts).astype(np.int64)
+    self.window_labels = np.concatenate(labs).astype(np.int32)
+    self.steps_per_epoch = len(self.starts) // batch_size
+    if self.steps_per_epoch < 1:
+      raise ValueError(f"{len(self.starts)} windows are fewer than one batch of {batch_size}; "
+                       f"lower config.train.batch_size")
+    self._perm_epoch, self._perm = -1, None
+
+  @property
+  def num_windows(self) -> int:
+    return len(self.starts)
+
+  def _permutation(self, epoch: int) -> np.ndarray:
+    if epoch != self._perm_epoch:
+      self._perm = np.random.default_rng([self.seed, epoch]).permutation(len(self.starts))
+      self._perm_epoch = epoch
+    return self._perm
+
+  def batch(self, step: int) -> dict[str, np.ndarray]:
+    """The batch of global step `step` (pure function of `step` and the seed)."""
+    epoch, i = divmod(step, self.steps_per_epoch)
+    sel = self._permutation(epoch)[i * self.batch_size:(i + 1) * self.batch_size]
+    idx = self.starts[sel][:, None] + np.arange(self.length)[None]
+    return {"frames": self.frames[idx], "label": self.window_labels[sel]}
+
+  def iterate(self, start_step: int = 0) -> Iterator[dict[str, np.ndarray]]:
+    step = start_step
+    while True:
+      yield self.batch(step)
+      step += 1
+
+
+def sample_windows(clips: Sequence[np.ndarray], labels: Sequence[int], length: int,
+                   per_label: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+  """Seeded evaluation windows: `per_label` windows of each label, (S, length, D).
+
+  For each label a fresh `default_rng([seed, label])` draws a clip (uniformly
+  over that label's clips long enough) and a start within it.
+  """
+  labels = np.asarray(labels)
+  out, labs = [], []
+  for lab in np.unique(labels):
+    ok = [i for i in np.flatnonzero(labels == lab) if len(clips[i]) >= length]
+    if not ok:
+      raise ValueError(f"label {lab}: no evaluation clip has {length} frames")
+    rng = np.random.default_rng([seed, int(lab)])
+    for _ in range(per_label):
+      c = clips[ok[int(rng.integers(len(ok)))]]
+      s = int(rng.integers(0, len(c) - length + 1))
+      out.append(c[s:s + length])
+      labs.append(lab)
+  return np.stack(out).astype(np.float32), np.asarray(labs, np.int32)

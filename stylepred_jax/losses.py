@@ -1,0 +1,44 @@
+"""Training loss of the paper (eq. 9-10), averaged over the K unrolled steps."""
+from __future__ import annotations
+
+from typing import Mapping
+
+import jax.numpy as jnp
+
+
+def _sq(x):
+  return jnp.sum(jnp.square(x), axis=-1)
+
+
+def motion_loss(out: Mapping[str, jnp.ndarray], frames: jnp.ndarray, num_cond: int,
+                weights: Mapping[str, float]) -> tuple[jnp.ndarray, dict[str, jnp.ndarray]]:
+  """L = w_kl L_KL + w_pre L_pre + w_recon L_recon + w_smooth L_smooth (eq. 9).
+
+  Args:
+    out: per-step model outputs stacked on axis 1: `pred` (B, K, D), `last`
+      (B, K, D) the window's last frame, optional `recon` (B, K, D), `kl` (B, K).
+    frames: (B, N + K, D) ground-truth window (normalised features).
+    num_cond: N.
+    weights: `kl`, `pre`, `recon`, `smooth`.
+
+  Squared norms sum over features and average over batch and steps. In
+  L_smooth, x~_N is the reconstruction decoder's output (the model's own
+  estimate of x_N); without a style encoder it is the window's last frame.
+  """
+  k = out["pred"].shape[1]
+  x_next = frames[:, num_cond:num_cond + k]
+  x_last = frames[:, num_cond - 1:num_cond - 1 + k]
+  pred = out["pred"]
+  terms = {"l_pre": jnp.mean(_sq(x_next - pred))}
+  zero = jnp.zeros((), pred.dtype)
+  if "recon" in out:
+    terms["l_recon"] = jnp.mean(_sq(x_last - out["recon"]))
+    last_hat = out["recon"]
+  else:
+    terms["l_recon"] = zero
+    last_hat = out["last"]
+  terms["l_smooth"] = jnp.mean(_sq((x_next - x_last) - (pred - last_hat)))
+  terms["l_kl"] = jnp.mean(out["kl"]) if "kl" in out else zero
+  total = (weights["kl"] * terms["l_kl"] + weights["pre"] * terms["l_pre"]
+           + weights["recon"] * terms["l_recon"] + weights["smooth"] * terms["l_smooth"])
+  return total, terms

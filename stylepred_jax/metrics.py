@@ -1,0 +1,70 @@
+"""Euler-angle error (Martinez et al. 2017 protocol, SPEC s.4) and bootstrap CIs.
+
+The error of a predicted sequence against its ground truth, both in the
+dataset's full (un-normalised) layout: each scored joint's exp-map ->
+rotation matrix -> Martinez Euler angles; only the dimensions whose
+ground-truth std over the predicted frames exceeds 1e-4 count; per frame, the
+L2 norm of the Euler difference over those dimensions.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from stylepred_jax import rotations
+from stylepred_jax.layout import FrameLayout
+
+HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
+
+
+def horizon_frames(fps: float, horizons_ms=HORIZONS_MS) -> tuple[int, ...]:
+  """0-based frame indices of the horizons: 80 ms at 25 Hz is frame 2 -> index 1."""
+  out = []
+  for ms in horizons_ms:
+    k = ms * fps / 1000.0
+    if abs(k - round(k)) > 1e-6:
+      raise ValueError(f"horizon {ms} ms is not a whole frame at {fps} Hz")
+    out.append(int(round(k)) - 1)
+  return tuple(out)
+
+
+def to_euler(frames: jnp.ndarray, layout: FrameLayout) -> jnp.ndarray:
+  """(..., D) full-layout frames -> (..., 3 * len(scored_joints)) Martinez Euler angles."""
+  idx = np.asarray([layout.rot_columns[j] for j in layout.scored_joints], np.int32)
+  if (idx < 0).any():
+    raise ValueError("to_euler needs the full layout (no dropped rotation columns)")
+  r = frames[..., idx]                                   # (..., J, 3)
+  e = rotations.expmap_to_euler_martinez(r)
+  return e.reshape(*e.shape[:-2], -1)
+
+
+@jax.jit
+def euler_error_from_angles(pred_e: jnp.ndarray, gt_e: jnp.ndarray) -> jnp.ndarray:
+  """(S, T, E) Euler angles -> (S, T) per-frame errors with the per-sequence std mask."""
+  mask = jnp.std(gt_e, axis=1, keepdims=True) > 1e-4
+  return jnp.sqrt(jnp.sum(jnp.where(mask, jnp.square(gt_e - pred_e), 0.0), axis=-1))
+
+
+def euler_error(pred: jnp.ndarray, gt: jnp.ndarray, layout: FrameLayout) -> jnp.ndarray:
+  """(S, T, D) predictions and ground truth -> (S, T) per-frame Euler errors."""
+  return euler_error_from_angles(to_euler(pred, layout), to_euler(gt, layout))
+
+
+def bootstrap_ci(errors: np.ndarray, num_resamples: int = 2000, seed: int = 0,
+                 level: float = 0.95) -> np.ndarray:
+  """Percentile bootstrap over sequences of the mean: (S, H) -> (H, 2)."""
+  errors = np.asarray(errors, np.float64)
+  s = errors.shape[0]
+  rng = np.random.default_rng(seed)
+  idx = rng.integers(0, s, size=(num_resamples, s))
+  means = errors[idx].mean(axis=1)                       # (R, H)
+  a = (1.0 - level) / 2.0
+  return np.stack([np.quantile(means, a, axis=0), np.quantile(means, 1 - a, axis=0)], -1)
+
+
+def summarize(errors: np.ndarray, frames: tuple[int, ...], seed: int = 0) -> dict:
+  """(S, T) per-frame errors -> {"mean": [H], "ci95": [[lo, hi]] * H, "n": S}."""
+  e = np.asarray(errors)[:, list(frames)]
+  return {"mean": e.mean(0).tolist(), "ci95": bootstrap_ci(e, seed=seed).tolist(),
+          "n": int(e.shape[0])}

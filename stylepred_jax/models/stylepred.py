@@ -1,0 +1,211 @@
+"""The paper's model (Zhong, Hu & Xia 2022, sec. 4; SPEC s.2) in Flax Linen.
+
+  frames c_1..c_N --> StyleEncoder (sec. 4.2.1, eq. 4-7) --> latent (eq. 8) --> F_s
+                  \-> TemporalEncoder (sec. 4.2.2, two LSTMs) ------------> F_t
+  [F_s, F_t] --> prediction decoder --> delta;   c_{N+1} = c_N + delta
+  F_s        --> reconstruction decoder --> c~_N (training signal only)
+
+Choices where the paper is silent (documented in README "Model choices"):
+  * Attention width: Q = K = V = 32 is the *total* width (8 heads x 4),
+    projected once from the token (flax `MultiHeadDotProductAttention`; eq. 4-5
+    compose two linear maps, which is one linear map). Scaling is
+    1/sqrt(head width), the standard transformer choice, not 1/sqrt(D).
+  * Tokens: one per joint, its exp-map (3 values, dropped components zero)
+    through a shared Dense(32) plus a learned joint embedding.
+  * Activations: ReLU in the hidden layers of both decoders and the FC encoder.
+  * The prediction decoder's last layer starts at 1e-2 of the default scale,
+    so an untrained model starts near zero-velocity (residual, Martinez 2017).
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import chex
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from stylepred_jax.layout import FrameLayout
+
+
+class MLP(nn.Module):
+  """Dense layers with ReLU between them (none after the last)."""
+  features: Sequence[int]
+  last_init_scale: float = 1.0
+
+  @nn.compact
+  def __call__(self, x):
+    for i, f in enumerate(self.features):
+      last = i == len(self.features) - 1
+      init = (nn.initializers.variance_scaling(self.last_init_scale**2, "fan_in", "truncated_normal")
+              if last else nn.initializers.lecun_normal())
+      x = nn.Dense(f, kernel_init=init)(x)
+      if not last:
+        x = nn.relu(x)
+    return x
+
+
+def joint_tokens(frames: jnp.ndarray, layout: FrameLayout) -> jnp.ndarray:
+  """(..., D) frames -> (..., J', 3) exp-map tokens of the joints that are present."""
+  idx = layout.rotation_index()[np.asarray(layout.token_joints, np.int32)]
+  present = jnp.asarray(idx >= 0, frames.dtype)
+  return frames[..., np.maximum(idx, 0)] * present
+
+
+class StyleEncoder(nn.Module):
+  """Spatial transformer over joints, per frame, concatenated over N (sec. 4.2.1, eq. 4-7)."""
+  layout: FrameLayout
+  token_dim: int = 32
+  num_heads: int = 8
+  qkv_dim: int = 32
+
+  @nn.compact
+  def __call__(self, frames):
+    b, n = frames.shape[:2]
+    tok = joint_tokens(frames, self.layout)                      # (B, N, J, 3)
+    e = nn.Dense(self.token_dim, name="token_embed")(tok)       # E_i (eq. 4 input)
+    emb = self.param("joint_embed", nn.initializers.normal(0.02), (tok.shape[-2], self.token_dim))
+    e = e + emb
+    a = nn.MultiHeadDotProductAttention(                         # eq. 4-7
+        num_heads=self.num_heads, qkv_features=self.qkv_dim, out_features=self.token_dim,
+        name="attention")(e)
+    return a.reshape(b, -1)                                      # spatial feature
+
+
+class FCEncoder(nn.Module):
+  """Ablation (paper Fig. 4): 3-layer fully connected encoder over the N frames' rotations."""
+  layout: FrameLayout
+  hidden: Sequence[int] = (512, 512, 256)
+
+  @nn.compact
+  def __call__(self, frames):
+    tok = joint_tokens(frames, self.layout)
+    x = tok.reshape(tok.shape[0], -1)
+    return nn.relu(MLP(tuple(self.hidden))(x))
+
+
+class GMMLatent(nn.Module):
+  """Constant-variance GMM latent (eq. 8, 10): M means + softmax weights, fixed sigma.
+
+  `sampling="mean"` (default): F_s = sum_i w_i mu_i + sigma * eps.
+  `sampling="component"`: k ~ Cat(w) by straight-through Gumbel-softmax,
+  F_s = mu_k + sigma * eps. Deterministic (eval): F_s = sum_i w_i mu_i.
+  KL (eq. 10): || sum_i w_i mu_i ||^2.
+  """
+  num_components: int = 8
+  latent_dim: int = 64
+  sigma: float = 0.5
+  sampling: str = "mean"
+
+  @nn.compact
+  def __call__(self, h, train: bool):
+    m, l = self.num_components, self.latent_dim
+    p = nn.Dense(m * l + m, name="gmm_params")(h)
+    mu = p[..., :m * l].reshape(*h.shape[:-1], m, l)
+    logits = p[..., m * l:]
+    w = jax.nn.softmax(logits, axis=-1)
+    mean = jnp.einsum("...m,...ml->...l", w, mu)
+    kl = jnp.sum(mean**2, axis=-1)
+    if not train:
+      return mean, kl
+    eps = jax.random.normal(self.make_rng("latent"), mean.shape, mean.dtype)
+    if self.sampling == "mean":
+      return mean + self.sigma * eps, kl
+    g = jax.random.gumbel(self.make_rng("latent"), logits.shape, logits.dtype)
+    soft = jax.nn.softmax(logits + g, axis=-1)
+    hard = jax.nn.one_hot(jnp.argmax(logits + g, -1), m, dtype=soft.dtype)
+    onehot = hard + soft - jax.lax.stop_gradient(soft)
+    return jnp.einsum("...m,...ml->...l", onehot, mu) + self.sigma * eps, kl
+
+
+class GaussianLatent(nn.Module):
+  """Ablation (paper Fig. 4): vanilla VAE latent with a standard-normal prior."""
+  latent_dim: int = 64
+
+  @nn.compact
+  def __call__(self, h, train: bool):
+    p = nn.Dense(2 * self.latent_dim, name="gauss_params")(h)
+    mu, logvar = p[..., :self.latent_dim], jnp.clip(p[..., self.latent_dim:], -10.0, 10.0)
+    kl = 0.5 * jnp.sum(jnp.exp(logvar) + mu**2 - 1.0 - logvar, axis=-1)
+    if not train:
+      return mu, kl
+    eps = jax.random.normal(self.make_rng("latent"), mu.shape, mu.dtype)
+    return mu + jnp.exp(0.5 * logvar) * eps, kl
+
+
+class TemporalEncoder(nn.Module):
+  """Multi-scale temporal encoder (sec. 4.2.2): two LSTMs over interleaved frames.
+
+  LSTM_1 reads frames 1, 3, 5, ... and LSTM_2 frames 2, 4, ... of the
+  window's root position and velocity; their last outputs are concatenated
+  and mapped to F_t.
+  """
+  layout: FrameLayout
+  hidden: int = 1024
+  out_dim: int = 32
+
+  @nn.compact
+  def __call__(self, frames):
+    cols = np.asarray(self.layout.root_columns, np.int32)
+    x = frames[..., cols]
+    outs = []
+    for k, seq in enumerate((x[:, 0::2], x[:, 1::2])):
+      rnn = nn.RNN(nn.OptimizedLSTMCell(self.hidden), name=f"lstm{k + 1}")
+      outs.append(rnn(seq)[:, -1])
+    return nn.Dense(self.out_dim, name="temporal_out")(jnp.concatenate(outs, -1))
+
+
+class StylePred(nn.Module):
+  """The full model: one call maps c_1..c_N to c_{N+1} (eq. 3).
+
+  Returns a dict with `pred` (B, D), `recon` (B, D) or absent, and `kl` (B,).
+  Ablations by attribute: `style_encoder=False` (w/o SE), `encoder="fc"`,
+  `latent="gaussian"`.
+  """
+  layout: FrameLayout
+  num_cond: int = 5
+  style_encoder: bool = True
+  encoder: str = "transformer"
+  latent: str = "gmm"
+  token_dim: int = 32
+  num_heads: int = 8
+  qkv_dim: int = 32
+  fc_hidden: Sequence[int] = (512, 512, 256)
+  num_components: int = 8
+  latent_dim: int = 64
+  sigma: float = 0.5
+  sampling: str = "mean"
+  lstm_hidden: int = 1024
+  temporal_dim: int = 32
+  pred_hidden: Sequence[int] = (256, 512)
+  recon_hidden: Sequence[int] = (288, 512)
+  pred_init_scale: float = 1e-2
+
+  @nn.compact
+  def __call__(self, frames, train: bool = False):
+    chex.assert_rank(frames, 3)
+    chex.assert_axis_dimension(frames, 1, self.num_cond)
+    chex.assert_axis_dimension(frames, 2, self.layout.dim)
+    d = self.layout.dim
+    f_t = TemporalEncoder(self.layout, self.lstm_hidden, self.temporal_dim, name="temporal")(frames)
+    out = {}
+    if self.style_encoder:
+      if self.encoder == "transformer":
+        h = StyleEncoder(self.layout, self.token_dim, self.num_heads, self.qkv_dim, name="style")(frames)
+      else:
+        h = FCEncoder(self.layout, tuple(self.fc_hidden), name="style")(frames)
+      if self.latent == "gmm":
+        f_s, kl = GMMLatent(self.num_components, self.latent_dim, self.sigma, self.sampling,
+                            name="latent")(h, train)
+      else:
+        f_s, kl = GaussianLatent(self.latent_dim, name="latent")(h, train)
+      dec_in = jnp.concatenate([f_s, f_t], -1)
+      out["recon"] = MLP((*self.recon_hidden, d), name="recon_decoder")(f_s)
+      out["kl"] = kl
+    else:
+      dec_in = f_t
+      out["kl"] = jnp.zeros(frames.shape[:1], frames.dtype)
+    delta = MLP((*self.pred_hidden, d), self.pred_init_scale, name="pred_decoder")(dec_in)
+    out["pred"] = frames[:, -1] + delta
+    return out
