@@ -7,8 +7,7 @@ from ml_collections import config_flags
 
 from stylepred_jax.log_util import setup_logging
 
-from stylepred_jax import evaluation
-from stylepred_jax.trainer import evaluate, setup
+from stylepred_jax.trainer import evaluate, report_markdown, setup
 
 _CONFIG = config_flags.DEFINE_config_file("config", None, "ml-collections config file.",
                                           lock_config=True)
@@ -21,7 +20,7 @@ def main(argv):
     raise app.UsageError(f"unexpected arguments: {argv[1:]}")
   setup_logging()
   res = evaluate(setup(_CONFIG.value), _WORKDIR.value)
-  print(evaluation.results_markdown(res))
+  print(report_markdown(res))
 
 
 if __name__ == "__main__":

@@ -96,3 +96,79 @@ def write_results(res: Mapping, workdir: str, stem: str = "results") -> tuple[st
   with open(mp, "w") as f:
     f.write(results_markdown(res))
   return jp, mp
+
+
+def evaluate_h36m(methods: Mapping[str, tuple[Callable, object]], dataset: MotionDataset,
+                  norm: Normalizer, data_cfg, ecfg, num: int) -> dict:
+  """The Martinez/SRNN Euler protocol on S5 (SPEC s.4), every method in one batched pass.
+
+  For each available action, `num` seeded windows (8: the published protocol;
+  256: 128 per subaction); 50 frames condition (the model sees the last N),
+  25 are predicted. Returns {method: per-action results} plus missing actions.
+  """
+  from stylepred_jax.data import h36m
+  actions = tuple(data_cfg.get("actions") or h36m.ACTIONS)
+  cache = data_cfg.get("cache_dir", "") or ""
+  cache = None if cache == "none" else cache
+  wins, ok, missing = [], [], []
+  for a in actions:
+    try:
+      w = h36m.srnn_test_windows(data_cfg.root, a, num=num, cache_dir=cache,
+                                 subject=int(data_cfg.get("srnn_subject", 5)))
+    except h36m.H36MFileError as e:
+      missing.append({"action": a, "reason": str(e)})
+      continue
+    wins.append(np.stack([h36m.with_root_velocity(x) for x in w]))
+    ok.append(a)
+  frames = metrics.horizon_frames(h36m.FPS)
+  out = {"protocol": f"srnn{num}", "horizons_ms": list(metrics.HORIZONS_MS),
+         "missing_actions": [m["action"] for m in missing], "missing_detail": missing,
+         "methods": {}}
+  if not ok:
+    return out
+  allw = np.concatenate(wins, 0)                                   # (A * num, 75, 102)
+  for name, (predict, params) in methods.items():
+    err = method_errors(predict, params, norm, dataset.layout, allw, 50, 25, int(ecfg.batch_size))
+    err = err.reshape(len(ok), num, 25)
+    out["methods"][name] = {a: metrics.summarize(err[i], frames, seed=int(ecfg.seed))
+                            for i, a in enumerate(ok)}
+  return out
+
+
+def h36m_method_json(res: Mapping, method: str) -> dict:
+  """The per-method file layout: {"method", "protocol", "horizons_ms", "actions", "missing_actions"}."""
+  others = {k: v for k, v in res["methods"].items() if k != method}
+  return {"method": method, "protocol": res["protocol"], "horizons_ms": res["horizons_ms"],
+          "actions": res["methods"].get(method, {}), "missing_actions": res["missing_actions"],
+          "baselines": others}
+
+
+def h36m_markdown(res: Mapping) -> str:
+  hms = res["horizons_ms"]
+  lines = [f"Human3.6M Euler-angle error, protocol `{res['protocol']}` "
+           f"(S5, mean [95% bootstrap CI over sequences])", ""]
+  names = list(res["methods"])
+  if names:
+    actions = list(res["methods"][names[0]])
+    lines += ["| action | method | " + " | ".join(f"{h} ms" for h in hms) + " | n |",
+              "|---" * (len(hms) + 3) + "|"]
+    for a in actions:
+      for name in names:
+        m = res["methods"][name][a]
+        lines.append(f"| {a} | {name} | " + " | ".join(_fmt(m, i) for i in range(len(hms)))
+                     + f" | {m['n']} |")
+  if res["missing_actions"]:
+    lines += ["", "Not evaluated (files missing): " + ", ".join(res["missing_actions"])]
+  return "\n".join(lines) + "\n"
+
+
+def write_h36m(res: Mapping, workdir: str, method: str) -> tuple[str, str]:
+  d = os.path.join(workdir, "eval")
+  os.makedirs(d, exist_ok=True)
+  stem = res["protocol"]
+  jp, mp = os.path.join(d, f"{stem}.json"), os.path.join(d, f"{stem}.md")
+  with open(jp, "w") as f:
+    json.dump(h36m_method_json(res, method), f, indent=1)
+  with open(mp, "w") as f:
+    f.write(h36m_markdown(res))
+  return jp, mp

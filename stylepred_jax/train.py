@@ -37,7 +37,10 @@ def teacher_probability(step, tcfg, steps_per_epoch: int):
 def create_train_state(model: nn.Module, rng: jax.Array, example_frames: jnp.ndarray,
                        tx: optax.GradientTransformation) -> train_state.TrainState:
   params = model.init({"params": rng, "latent": rng}, example_frames, train=False)["params"]
-  return train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx)
+  state = train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx)
+  # A concrete int32 step (not a weakly-typed Python int), so that the state
+  # returned by the first train_step has the same type and nothing retraces.
+  return state.replace(step=jnp.asarray(0, jnp.int32))
 
 
 def make_train_step(model: nn.Module, tcfg, steps_per_epoch: int) -> Callable:
@@ -71,8 +74,8 @@ def make_train_step(model: nn.Module, tcfg, steps_per_epoch: int) -> Callable:
 
     (loss, terms), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
     new_state = state.apply_gradients(grads=grads)
-    metrics = dict(terms, loss=loss, grad_norm=optax.global_norm(grads),
-                   param_norm=optax.global_norm(new_state.params),
+    metrics = dict(terms, loss=loss, grad_norm=optax.tree.norm(grads),
+                   param_norm=optax.tree.norm(new_state.params),
                    learning_rate=schedule(state.step), p_teacher=p_teacher)
     return new_state, metrics
 

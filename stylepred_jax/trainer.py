@@ -156,12 +156,29 @@ def evaluate(exp: Experiment, workdir: str, params=None) -> dict:
   elif c.model.name != "zero_velocity":
     methods[c.model.name] = (make_predict_fn(exp.model), {})
   methods["zero_velocity"] = (make_predict_fn(ZeroVelocity(exp.layout)), {})
+  if exp.dataset.name == "h36m":
+    return _evaluate_h36m(exp, workdir, methods)
   t = time.time()
   res = evaluation.evaluate_labelled(methods, exp.dataset, exp.norm, c.eval)
   res["eval_seconds"] = time.time() - t
   jp, mp = evaluation.write_results(res, workdir)
   logging.info("wrote %s and %s", jp, mp)
   return res
+
+
+def _evaluate_h36m(exp: Experiment, workdir: str, methods) -> dict:
+  c = exp.config
+  out = {}
+  for num in tuple(c.eval.h36m_protocols):
+    t = time.time()
+    res = evaluation.evaluate_h36m(methods, exp.dataset, exp.norm, c.data, c.eval, int(num))
+    res["eval_seconds"] = time.time() - t
+    jp, mp = evaluation.write_h36m(res, workdir, c.model.name)
+    logging.info("srnn%d: %.2fs; wrote %s and %s", num, res["eval_seconds"], jp, mp)
+    if res["missing_actions"]:
+      logging.warning("actions not evaluated (missing files): %s", res["missing_actions"])
+    out[res["protocol"]] = res
+  return out
 
 
 def train_and_evaluate(config, workdir: str) -> dict:
@@ -172,5 +189,12 @@ def train_and_evaluate(config, workdir: str) -> dict:
     params = train(exp, workdir).params
     logging.info("training took %s", _fmt_time(time.time() - t))
   res = evaluate(exp, workdir, params)
-  print(evaluation.results_markdown(res))
+  print(report_markdown(res))
   return res
+
+
+def report_markdown(res: dict) -> str:
+  """Markdown of whatever `evaluate` returned (labelled results or H3.6M protocols)."""
+  if "methods" in res:
+    return evaluation.results_markdown(res)
+  return "\n".join(evaluation.h36m_markdown(r) for r in res.values())

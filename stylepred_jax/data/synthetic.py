@@ -22,7 +22,7 @@ JOINTS = ("hips", "spine", "chest", "neck", "head",
 
 @dataclasses.dataclass(frozen=True)
 class Style:
-  freq: float        # steps cycle frequency (Hz)
+  freq: float        # gait-cycle frequency (Hz); none is 1 Hz, so a 1 s lag is never a whole cycle
   stride: float      # hip flexion amplitude (rad)
   knee: float        # knee flexion amplitude (rad)
   arm: float         # shoulder swing amplitude (rad)
@@ -35,13 +35,13 @@ class Style:
 
 
 STYLES: dict[str, Style] = {
-    "neutral":   Style(0.95, 0.45, 0.60, 0.30, 0.25, 0.05, 0.00, 0.05, 0.00, 0.020),
-    "old":       Style(0.75, 0.32, 0.45, 0.15, 0.40, 0.25, 0.15, 0.04, 0.05, 0.010),
-    "proud":     Style(0.90, 0.50, 0.60, 0.40, 0.15, -0.10, -0.15, 0.06, 0.00, 0.025),
-    "depressed": Style(0.80, 0.35, 0.50, 0.10, 0.20, 0.15, 0.35, 0.03, 0.00, 0.012),
-    "sexy":      Style(0.95, 0.42, 0.55, 0.25, 0.30, 0.00, -0.05, 0.16, 0.00, 0.018),
-    "childlike": Style(1.20, 0.50, 0.70, 0.45, 0.20, 0.05, 0.05, 0.07, 0.10, 0.040),
-    "angry":     Style(1.10, 0.55, 0.65, 0.50, 0.60, 0.12, 0.08, 0.05, 0.15, 0.030),
+    "neutral":   Style(0.80, 0.45, 0.60, 0.30, 0.25, 0.05, 0.00, 0.05, 0.00, 0.020),
+    "old":       Style(0.62, 0.32, 0.45, 0.15, 0.40, 0.25, 0.15, 0.04, 0.05, 0.010),
+    "proud":     Style(0.74, 0.50, 0.60, 0.40, 0.15, -0.10, -0.15, 0.06, 0.00, 0.025),
+    "depressed": Style(0.66, 0.35, 0.50, 0.10, 0.20, 0.15, 0.35, 0.03, 0.00, 0.012),
+    "sexy":      Style(0.84, 0.42, 0.55, 0.25, 0.30, 0.00, -0.05, 0.16, 0.00, 0.018),
+    "childlike": Style(1.30, 0.50, 0.70, 0.45, 0.20, 0.05, 0.05, 0.07, 0.10, 0.040),
+    "angry":     Style(1.15, 0.55, 0.65, 0.50, 0.60, 0.12, 0.08, 0.05, 0.15, 0.030),
 }
 
 

@@ -1,0 +1,123 @@
+"""Speed of the paper-size model: train steps/s, rollout throughput, achieved GFLOP/s.
+
+  python benchmarks/bench_train.py [--steps 20] [--lstm_hidden 1024] [--unroll 10]
+
+Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
+81-D Xia frame (25 joints), random frames. Reports:
+  * train: steps/s at batch 32 with the K-step scheduled-sampling unroll;
+  * rollout: sequences x steps / s for a batch of 256 rolled out 25 steps;
+  * achieved GFLOP/s (XLA's own FLOP count of the compiled function / time),
+    next to this machine's measured matmul rate at the model's LSTM shapes
+    (batch x (1024 + in) x 4096) and at 1024^3;
+  * compiled temp memory (XLA memory analysis) and the process's peak RSS.
+"""
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from configs.base import get_base_config
+from stylepred_jax.layout import paper_layout
+from stylepred_jax.models import build_model
+from stylepred_jax.rollout import make_predict_fn
+from stylepred_jax.train import create_train_state, make_optimizer, make_train_step
+
+
+def _time(fn, *args, reps: int) -> float:
+  out = fn(*args)
+  jax.block_until_ready(out)
+  t = time.perf_counter()
+  for _ in range(reps):
+    out = fn(*args)
+  jax.block_until_ready(out)
+  return (time.perf_counter() - t) / reps
+
+
+def _flops(jitted, *args) -> float:
+  ca = jitted.lower(*args).compile().cost_analysis()
+  ca = ca[0] if isinstance(ca, (list, tuple)) else ca
+  return float(ca.get("flops", float("nan")))
+
+
+def _temp_mb(jitted, *args) -> float:
+  ma = jitted.lower(*args).compile().memory_analysis()
+  return getattr(ma, "temp_size_in_bytes", float("nan")) / 2**20
+
+
+def matmul_rate(m: int, k: int, n: int, reps: int = 20) -> float:
+  a = jax.random.normal(jax.random.PRNGKey(0), (m, k))
+  b = jax.random.normal(jax.random.PRNGKey(1), (k, n))
+  f = jax.jit(jnp.dot)
+  return 2.0 * m * k * n / _time(f, a, b, reps=reps) / 1e9
+
+
+def main():
+  ap = argparse.ArgumentParser()
+  ap.add_argument("--steps", type=int, default=20)
+  ap.add_argument("--lstm_hidden", type=int, default=1024)
+  ap.add_argument("--unroll", type=int, default=10)
+  ap.add_argument("--train_batch", type=int, default=32)
+  ap.add_argument("--rollout_batch", type=int, default=256)
+  ap.add_argument("--horizon", type=int, default=25)
+  args = ap.parse_args()
+
+  cfg = get_base_config()
+  cfg.model.lstm_hidden = args.lstm_hidden
+  cfg.train.unroll = args.unroll
+  layout = paper_layout([f"j{i}" for i in range(25)])
+  model = build_model(cfg.model, layout)
+  n, k = model.num_cond, args.unroll
+  tx = make_optimizer(cfg.train, 1000)
+  state = create_train_state(model, jax.random.PRNGKey(0), jnp.zeros((1, n, layout.dim)), tx)
+  nparams = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
+  step = make_train_step(model, cfg.train, 1000)
+  rng = jax.random.PRNGKey(0)
+  batch = {"frames": jax.random.normal(rng, (args.train_batch, n + k, layout.dim))}
+
+  train_flops = _flops(step, state, batch, rng)
+  train_mem = _temp_mb(step, state, batch, rng)
+  state, m = step(state, batch, rng)
+  jax.block_until_ready(m)
+  t = time.perf_counter()
+  for _ in range(args.steps):
+    state, m = step(state, batch, rng)
+  jax.block_until_ready(m)
+  dt_train = (time.perf_counter() - t) / args.steps
+
+  predict = make_predict_fn(model)
+  seeds = jax.random.normal(rng, (args.rollout_batch, n, layout.dim))
+  roll = lambda p, s: predict(p, s, args.horizon)
+  roll_jit = jax.jit(roll)
+  roll_flops = _flops(roll_jit, state.params, seeds)
+  roll_mem = _temp_mb(roll_jit, state.params, seeds)
+  dt_roll = _time(roll_jit, state.params, seeds, reps=max(3, args.steps // 4))
+
+  in_dim = 6
+  mm_train = matmul_rate(args.train_batch, args.lstm_hidden + in_dim, 4 * args.lstm_hidden)
+  mm_roll = matmul_rate(args.rollout_batch, args.lstm_hidden + in_dim, 4 * args.lstm_hidden)
+  mm_big = matmul_rate(1024, 1024, 1024)
+  rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+  print(f"device: {jax.devices()[0].device_kind} x{jax.device_count()}  jax {jax.__version__}")
+  print(f"model: paper size, lstm_hidden={args.lstm_hidden}, {nparams/1e6:.2f} M params, "
+        f"frame 81-D (25 joints), N={n}")
+  print(f"train  : batch {args.train_batch}, K={k}: {1/dt_train:.2f} steps/s "
+        f"({dt_train*1e3:.1f} ms/step), {train_flops/1e9:.2f} GFLOP/step -> "
+        f"{train_flops/dt_train/1e9:.1f} GFLOP/s; compiled temp {train_mem:.0f} MiB")
+  print(f"rollout: batch {args.rollout_batch} x {args.horizon} steps: "
+        f"{args.rollout_batch*args.horizon/dt_roll:.0f} sequence-steps/s "
+        f"({dt_roll*1e3:.1f} ms), {roll_flops/1e9:.2f} GFLOP -> "
+        f"{roll_flops/dt_roll/1e9:.1f} GFLOP/s; compiled temp {roll_mem:.0f} MiB")
+  print(f"matmul : {mm_train:.1f} GFLOP/s at {args.train_batch}x{args.lstm_hidden+in_dim}x"
+        f"{4*args.lstm_hidden}, {mm_roll:.1f} at {args.rollout_batch}x{args.lstm_hidden+in_dim}x"
+        f"{4*args.lstm_hidden}, {mm_big:.1f} at 1024^3")
+  print(f"peak RSS: {rss:.0f} MiB")
+
+
+if __name__ == "__main__":
+  main()

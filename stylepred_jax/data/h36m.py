@@ -1,0 +1,223 @@
+"""Human3.6M in the Martinez exp-map text format (SPEC s.3-4).
+
+A dataset directory holds `S{s}/{action}_{subaction}.txt`: comma-separated,
+one 50 Hz frame per line, 99 values (3 global translation, 3 global rotation,
+31 joint exp-maps). This module reads it (with a versioned binary cache, never
+pickle), downsamples to 25 Hz by keeping even frames, appends the root
+velocity for the temporal encoder, and draws the field's test windows
+(Martinez `find_indices_srnn`).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import pathlib
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from stylepred_jax.data import register
+from stylepred_jax.data.pipeline import MotionDataset
+from stylepred_jax.layout import FrameLayout
+
+ACTIONS = ("walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning",
+           "posing", "purchases", "sitting", "sittingdown", "takingphoto", "waiting",
+           "walkingdog", "walkingtogether")
+NUM_COLS = 99
+SRNN_SEED = 1234567890
+CACHE_VERSION = 1
+FPS = 25.0
+
+
+class H36MFileError(ValueError):
+  """A missing or malformed Human3.6M file; the message names the file (and line)."""
+
+
+def parse_text(path: str | os.PathLike) -> np.ndarray:
+  """Read one `{action}_{sub}.txt` file into a (T, 99) float32 array at 50 Hz."""
+  path = pathlib.Path(path)
+  if not path.is_file():
+    raise H36MFileError(f"{path}: file not found")
+  rows = []
+  with open(path, "r") as f:
+    for lineno, line in enumerate(f, 1):
+      line = line.strip()
+      if not line:
+        continue
+      vals = line.split(",")
+      if len(vals) != NUM_COLS:
+        raise H36MFileError(f"{path}, line {lineno}: expected {NUM_COLS} comma-separated "
+                            f"values, found {len(vals)}")
+      try:
+        rows.append([float(v) for v in vals])
+      except ValueError:
+        bad = next(v for v in vals if not _is_float(v))
+        raise H36MFileError(f"{path}, line {lineno}: non-numeric value {bad!r}") from None
+  if not rows:
+    raise H36MFileError(f"{path}: no frames")
+  arr = np.asarray(rows, np.float32)
+  if not np.all(np.isfinite(arr)):
+    lineno = int(np.flatnonzero(~np.isfinite(arr).all(1))[0]) + 1
+    raise H36MFileError(f"{path}, frame {lineno}: NaN or Inf value")
+  return arr
+
+
+def _is_float(v: str) -> bool:
+  try:
+    float(v)
+    return True
+  except ValueError:
+    return False
+
+
+def default_cache_dir() -> str:
+  return os.path.join(os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")),
+                      "stylepred_jax", "h36m")
+
+
+def _cache_path(path: pathlib.Path, cache_dir: str) -> pathlib.Path:
+  st = path.stat()
+  key = f"{path.resolve()}|{st.st_size}|{st.st_mtime_ns}|v{CACHE_VERSION}"
+  digest = hashlib.sha1(key.encode()).hexdigest()[:16]
+  return pathlib.Path(cache_dir) / f"{path.parent.name}_{path.stem}.{digest}.npy"
+
+
+def load_file(path: str | os.PathLike, cache_dir: str | None = "") -> np.ndarray:
+  """`parse_text` through the binary cache (`cache_dir=None` disables it).
+
+  The cache file's name hashes the source's absolute path, size and
+  modification time and the cache version, so a changed file is re-parsed.
+  """
+  path = pathlib.Path(path)
+  if cache_dir is None:
+    return parse_text(path)
+  if not path.is_file():
+    raise H36MFileError(f"{path}: file not found")
+  cache_dir = cache_dir or default_cache_dir()
+  cp = _cache_path(path, cache_dir)
+  if cp.is_file():
+    return np.load(cp, allow_pickle=False)
+  arr = parse_text(path)
+  os.makedirs(cache_dir, exist_ok=True)
+  for stale in pathlib.Path(cache_dir).glob(f"{path.parent.name}_{path.stem}.*.npy"):
+    stale.unlink()
+  tmp = cp.with_suffix(f".tmp{os.getpid()}.npy")
+  np.save(tmp, arr, allow_pickle=False)
+  os.replace(tmp, cp)
+  return arr
+
+
+def downsample(x: np.ndarray) -> np.ndarray:
+  """50 Hz -> 25 Hz by keeping even frame indices (Martinez)."""
+  return x[0::2]
+
+
+def root_velocity(pos: np.ndarray, fps: float) -> np.ndarray:
+  """Backward finite difference (units per second); frame 0 copies frame 1."""
+  v = np.zeros_like(pos)
+  v[1:] = (pos[1:] - pos[:-1]) * fps
+  if len(pos) > 1:
+    v[0] = v[1]
+  return v
+
+
+def with_root_velocity(x99: np.ndarray, fps: float = FPS) -> np.ndarray:
+  """(T, 99) -> (T, 102): the Martinez columns then the root velocity (3)."""
+  return np.concatenate([x99, root_velocity(x99[:, :3], fps)], 1).astype(np.float32)
+
+
+def layout() -> FrameLayout:
+  """Martinez 99 columns + root velocity at 99..101; root orientation not scored."""
+  return FrameLayout(
+      dim=NUM_COLS + 3, root_pos=(0, 1, 2), root_vel=(99, 100, 101),
+      rot_columns=tuple((3 + 3 * j, 4 + 3 * j, 5 + 3 * j) for j in range(32)),
+      joint_names=("root",) + tuple(f"joint{j}" for j in range(1, 32)),
+      scored_joints=tuple(range(1, 32)))
+
+
+def file_path(root, subject: int, action: str, subaction: int) -> pathlib.Path:
+  return pathlib.Path(root) / f"S{subject}" / f"{action}_{subaction}.txt"
+
+
+def load_sequences(root, subjects: Iterable[int], actions: Iterable[str],
+                   cache_dir: str | None = "", missing_ok: bool = True,
+                   ) -> tuple[dict[tuple[int, str, int], np.ndarray], list[str]]:
+  """All (subject, action, subaction) sequences at 25 Hz, (T, 99); and the missing files.
+
+  A malformed file always raises; a missing one is listed (or raises when
+  `missing_ok` is False).
+  """
+  root = pathlib.Path(root)
+  if not root.is_dir():
+    raise H36MFileError(f"{root}: Human3.6M dataset directory not found "
+                        f"(set config.data.root to the folder holding S1, S5, ...)")
+  out, missing = {}, []
+  for s in subjects:
+    for a in actions:
+      if a not in ACTIONS:
+        raise ValueError(f"config.data.actions: unknown action {a!r}; expected some of {list(ACTIONS)}")
+      for sub in (1, 2):
+        p = file_path(root, s, a, sub)
+        if not p.is_file():
+          if not missing_ok:
+            raise H36MFileError(f"{p}: file not found")
+          missing.append(str(p))
+          continue
+        out[(s, a, sub)] = downsample(load_file(p, cache_dir))
+  return out, missing
+
+
+def srnn_start_indices(len1: int, len2: int, num: int = 8, seed: int = SRNN_SEED) -> list[tuple[int, int]]:
+  """Martinez `find_indices_srnn`: (subaction, start) pairs, alternating 1, 2, 1, 2, ...
+
+  One fresh `RandomState(seed)` per action; each draw is `randint(16, T - 150)`
+  for the subaction's 25 Hz length T. Window = frames start .. start + 74.
+  """
+  rng = np.random.RandomState(seed)
+  out = []
+  for i in range(num):
+    sub = 1 + i % 2
+    t = len1 if sub == 1 else len2
+    out.append((sub, int(rng.randint(16, t - 150))))
+  return out
+
+
+def srnn_test_windows(root, action: str, num: int = 8, subject: int = 5,
+                      seed: int = SRNN_SEED, cache_dir: str | None = "") -> np.ndarray:
+  """The protocol's test windows of one action: (num, 75, 99) at 25 Hz, raw.
+
+  `num=8` is the Martinez/SRNN protocol; `num=256` the 256-per-action variant
+  (128 per subaction, the same seeded draws continued). Frames 0..49 condition,
+  50..74 are the targets.
+  """
+  seqs, missing = load_sequences(root, [subject], [action], cache_dir)
+  if missing:
+    raise H36MFileError(f"cannot build {action} test windows: missing {', '.join(missing)}")
+  s1, s2 = seqs[(subject, action, 1)], seqs[(subject, action, 2)]
+  starts = srnn_start_indices(len(s1), len(s2), num, seed)
+  return np.stack([(s1 if sub == 1 else s2)[i:i + 75] for sub, i in starts]).astype(np.float32)
+
+
+@register("h36m")
+def build(cfg) -> MotionDataset:
+  """Action-agnostic Human3.6M: train subjects -> train clips, `val_subjects` -> val, S5 -> test."""
+  if not cfg.get("root"):
+    raise ValueError("config.data.root: set it to a Human3.6M exp-map dataset directory "
+                     "(the folder holding S1, S5, ...)")
+  actions = tuple(cfg.get("actions") or ACTIONS)
+  cache = cfg.get("cache_dir", "") or ""
+  cache = None if cache == "none" else cache
+  splits = {"train": tuple(cfg.train_subjects), "val": tuple(cfg.get("val_subjects", ()) or ()),
+            "test": tuple(cfg.get("test_subjects", (5,)))}
+  clips, labels, names, missing_all = {}, {}, {}, []
+  for split, subjects in splits.items():
+    seqs, missing = load_sequences(cfg.root, subjects, actions, cache)
+    missing_all += missing
+    keys = sorted(seqs)
+    clips[split] = [with_root_velocity(seqs[k]) for k in keys]
+    labels[split] = [actions.index(k[1]) for k in keys]
+    names[split] = [f"S{k[0]}/{k[1]}_{k[2]}" for k in keys]
+  ds = MotionDataset(name="h36m", layout=layout(), fps=FPS, label_names=actions,
+                     clips=clips, labels=labels, names=names)
+  ds.missing_files = missing_all  # type: ignore[attr-defined]
+  return ds
