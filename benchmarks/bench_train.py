@@ -6,7 +6,8 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
 81-D Xia frame (25 joints), random frames. Reports:
   * train: steps/s at batch 32 with the K-step scheduled-sampling unroll;
   * rollout: sequences x steps / s for a batch of 256 rolled out 25 steps;
-  * achieved GFLOP/s (XLA's own FLOP count of the compiled function / time),
+  * achieved GFLOP/s (analytic matmul FLOPs of the model / time; the train
+    step counts forward + backward as 3x forward),
     next to this machine's measured matmul rate at the model's LSTM shapes
     (batch x (1024 + in) x 4096) and at 1024^3;
   * compiled temp memory (XLA memory analysis) and the process's peak RSS.
@@ -38,10 +39,26 @@ def _time(fn, *args, reps: int) -> float:
   return (time.perf_counter() - t) / reps
 
 
-def _flops(jitted, *args) -> float:
-  ca = jitted.lower(*args).compile().cost_analysis()
-  ca = ca[0] if isinstance(ca, (list, tuple)) else ca
-  return float(ca.get("flops", float("nan")))
+def forward_flops(m, layout, batch: int) -> float:
+  """Analytic matmul FLOPs of one model application (2 per multiply-add).
+
+  XLA's cost analysis counts a `scan`/`while` body once, not once per trip,
+  so it cannot be used for the rollout or the unrolled train step.
+  """
+  n, j = m.num_cond, len(layout.token_joints)
+  d, q, h, hd = m.token_dim, m.qkv_dim, m.num_heads, m.qkv_dim // m.num_heads
+  lh, lin, dout = m.lstm_hidden, len(layout.root_columns), layout.dim
+  lat = m.num_components * m.latent_dim + m.num_components
+  f = 2 * n * (lin + lh) * 4 * lh                             # two LSTMs, N frames in all
+  f += 2 * 2 * lh * m.temporal_dim                            # F_t
+  f += 2 * n * j * (3 * d + 3 * d * q + q * d)                # tokens, QKV, W^O
+  f += 2 * 2 * n * h * j * j * hd                             # scores and weighted sum
+  f += 2 * n * j * d * lat                                    # GMM parameters
+  p1, p2 = m.pred_hidden
+  r1, r2 = m.recon_hidden
+  f += 2 * ((m.latent_dim + m.temporal_dim) * p1 + p1 * p2 + p2 * dout)
+  f += 2 * (m.latent_dim * r1 + r1 * r2 + r2 * dout)
+  return float(batch * f)
 
 
 def _temp_mb(jitted, *args) -> float:
@@ -79,7 +96,8 @@ def main():
   rng = jax.random.PRNGKey(0)
   batch = {"frames": jax.random.normal(rng, (args.train_batch, n + k, layout.dim))}
 
-  train_flops = _flops(step, state, batch, rng)
+  # Forward + backward ~ 3x the forward matmuls, for each of the K unrolled steps.
+  train_flops = 3 * k * forward_flops(model, layout, args.train_batch)
   train_mem = _temp_mb(step, state, batch, rng)
   state, m = step(state, batch, rng)
   jax.block_until_ready(m)
@@ -93,7 +111,7 @@ def main():
   seeds = jax.random.normal(rng, (args.rollout_batch, n, layout.dim))
   roll = lambda p, s: predict(p, s, args.horizon)
   roll_jit = jax.jit(roll)
-  roll_flops = _flops(roll_jit, state.params, seeds)
+  roll_flops = args.horizon * forward_flops(model, layout, args.rollout_batch)
   roll_mem = _temp_mb(roll_jit, state.params, seeds)
   dt_roll = _time(roll_jit, state.params, seeds, reps=max(3, args.steps // 4))
 

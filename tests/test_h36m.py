@@ -1,0 +1,107 @@
+"""Human3.6M: parsing, cache, the SRNN windows and the published zero-velocity row."""
+import os
+
+import numpy as np
+import pytest
+
+from stylepred_jax.data import h36m
+
+PUBLISHED_ZERO_VELOCITY = {   # SPEC s.4 / Martinez et al. 2017, Table 1
+    "walking": [0.39, 0.68, 0.99, 1.15, 1.35, 1.32],
+    "eating": [0.27, 0.48, 0.73, 0.86, 1.04, 1.38],
+    "smoking": [0.26, 0.48, 0.97, 0.95, 1.02, 1.69],
+}
+
+
+def _write(path, rows):
+  path.parent.mkdir(parents=True, exist_ok=True)
+  path.write_text("\n".join(rows) + "\n")
+
+
+def _row(v=0.5, n=99):
+  return ",".join([str(v)] * n)
+
+
+def test_parse_reports_file_and_line(tmp_path):
+  p = tmp_path / "S1" / "walking_1.txt"
+  _write(p, [_row(), _row(n=98)])
+  with pytest.raises(h36m.H36MFileError, match=r"walking_1\.txt, line 2: expected 99 .* found 98"):
+    h36m.parse_text(p)
+  _write(p, [_row(), _row(), _row().replace("0.5", "abc", 1)])
+  with pytest.raises(h36m.H36MFileError, match=r"line 3: non-numeric value 'abc'"):
+    h36m.parse_text(p)
+  _write(p, [_row(), _row().replace("0.5", "nan", 1)])
+  with pytest.raises(h36m.H36MFileError, match=r"frame 2: NaN or Inf"):
+    h36m.parse_text(p)
+  with pytest.raises(h36m.H36MFileError, match=r"S9/eating_2\.txt: file not found"):
+    h36m.load_file(tmp_path / "S9" / "eating_2.txt")
+
+
+def test_cache_roundtrips_bit_exactly_and_invalidates(tmp_path):
+  p = tmp_path / "S1" / "walking_1.txt"
+  rng = np.random.default_rng(0)
+  _write(p, [",".join(f"{x:.7f}" for x in r) for r in rng.normal(size=(30, 99))])
+  cache = str(tmp_path / "cache")
+  parsed = h36m.parse_text(p)
+  cold = h36m.load_file(p, cache)
+  assert len(os.listdir(cache)) == 1
+  warm = h36m.load_file(p, cache)
+  assert warm.dtype == np.float32 and np.array_equal(warm.view(np.uint32), parsed.view(np.uint32))
+  assert np.array_equal(cold, parsed)
+  _write(p, [_row(1.25)] * 4)                        # the file changes
+  os.utime(p, ns=(10**18, 10**18))
+  again = h36m.load_file(p, cache)
+  assert again.shape == (4, 99) and np.all(again == 1.25)
+  assert len(os.listdir(cache)) == 1                 # stale entry removed
+
+
+def test_srnn_indices_follow_martinez():
+  got = h36m.srnn_start_indices(1000, 1200, 8)
+  rng = np.random.RandomState(1234567890)
+  want = [(1 + i % 2, rng.randint(16, (1000 if i % 2 == 0 else 1200) - 150)) for i in range(8)]
+  assert got == want
+
+
+def test_missing_dataset_dir_is_named(tmp_path):
+  with pytest.raises(h36m.H36MFileError, match="dataset directory not found"):
+    h36m.load_sequences(tmp_path / "nope", [5], ["walking"])
+
+
+@pytest.mark.data
+def test_srnn_test_windows(h36m_root, h36m_cache):
+  w = h36m.srnn_test_windows(h36m_root, "walking", cache_dir=h36m_cache)
+  assert w.shape == (8, 75, 99) and w.dtype == np.float32
+  full = h36m.downsample(h36m.parse_text(h36m_root / "S5" / "walking_1.txt"))
+  sub, start = h36m.srnn_start_indices(len(full), 10**6, 1)[0]
+  np.testing.assert_array_equal(w[0], full[start:start + 75])
+  w256 = h36m.srnn_test_windows(h36m_root, "walking", num=256, cache_dir=h36m_cache)
+  assert w256.shape == (256, 75, 99)
+  np.testing.assert_array_equal(w256[:8], w)
+  with pytest.raises(h36m.H36MFileError, match=r"S5/discussion_1\.txt"):
+    h36m.srnn_test_windows(h36m_root, "discussion", cache_dir=h36m_cache)
+
+
+@pytest.mark.data
+def test_zero_velocity_reproduces_published_numbers(h36m_root, h36m_cache, tmp_path):
+  """The whole evaluation chain (load, 25 Hz, seeds, conversion, scoring) against SPEC s.4."""
+  import json
+  from configs import h36m as h36m_config
+  from stylepred_jax import trainer
+  c = h36m_config.get_config()
+  c.model.name = "zero_velocity"
+  c.data.root = str(h36m_root)
+  c.data.cache_dir = h36m_cache
+  exp = trainer.setup(c)
+  assert len(exp.norm.kept[exp.norm.kept < 99]) == 54          # SPEC: 54 of 99 dims vary
+  res = trainer.evaluate(exp, str(tmp_path))["srnn8"]
+  for action, want in PUBLISHED_ZERO_VELOCITY.items():
+    got = res["methods"]["zero_velocity"][action]["mean"]
+    assert [round(x, 2) for x in got] == want, (action, got)
+  with open(tmp_path / "eval" / "srnn8.json") as f:
+    saved = json.load(f)
+  assert saved["method"] == "zero_velocity" and saved["protocol"] == "srnn8"
+  assert saved["horizons_ms"] == [80, 160, 320, 400, 560, 1000]
+  assert saved["actions"]["walking"]["n"] == 8 and len(saved["actions"]["walking"]["ci95"]) == 6
+  # S5 discussion, directions, sittingdown, waiting are missing here: listed, not fatal.
+  assert set(saved["missing_actions"]) == {"discussion", "directions", "sittingdown", "waiting"}
+  assert (tmp_path / "eval" / "srnn8.md").read_text().count("| walking |") == 1
