@@ -11,52 +11,63 @@ Conventions (all tested against `scipy.spatial.transform.Rotation`):
   * `euler_to_rotmat(angles, order)` composes intrinsic rotations in the order
     named, the BVH meaning of a channel list: order "ZXY" is `Rz @ Rx @ Ry`.
 
-Every function is safe at zero angle (Taylor branches, no NaN gradients) and
+Functions take numpy or jax arrays and compute in the same library (numpy
+inputs keep float64, e.g. for BVH forward kinematics); every function is safe at zero angle (Taylor branches, no NaN gradients) and
 near pi (matrix -> quaternion by the largest-pivot method).
 """
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 Array = jnp.ndarray
 
 _SMALL = 1e-6
 
 
+def _ns(*xs):
+  """jax.numpy for jax arrays and tracers, numpy otherwise (float64 stays float64)."""
+  return jnp if any(isinstance(x, jax.Array) for x in xs) else np
+
+
 def _skew(v: Array) -> Array:
+  xp = _ns(v)
   x, y, z = v[..., 0], v[..., 1], v[..., 2]
-  o = jnp.zeros_like(x)
-  return jnp.stack([
-      jnp.stack([o, -z, y], -1),
-      jnp.stack([z, o, -x], -1),
-      jnp.stack([-y, x, o], -1),
+  o = xp.zeros_like(x)
+  return xp.stack([
+      xp.stack([o, -z, y], -1),
+      xp.stack([z, o, -x], -1),
+      xp.stack([-y, x, o], -1),
   ], -2)
 
 
 def expmap_to_rotmat(r: Array) -> Array:
   """Rodrigues' formula: (..., 3) rotation vectors -> (..., 3, 3) matrices."""
-  r = jnp.asarray(r)
-  theta2 = jnp.sum(r * r, axis=-1)
+  xp = _ns(r)
+  r = xp.asarray(r)
+  theta2 = xp.sum(r * r, axis=-1)
   small = theta2 < _SMALL**2
-  safe2 = jnp.where(small, 1.0, theta2)
-  theta = jnp.sqrt(safe2)
+  safe2 = xp.where(small, 1.0, theta2)
+  theta = xp.sqrt(safe2)
   # a = sin(t)/t, b = (1 - cos t)/t^2, with Taylor series at t -> 0.
-  a = jnp.where(small, 1.0 - theta2 / 6.0, jnp.sin(theta) / theta)
-  b = jnp.where(small, 0.5 - theta2 / 24.0, (1.0 - jnp.cos(theta)) / safe2)
+  a = xp.where(small, 1.0 - theta2 / 6.0, xp.sin(theta) / theta)
+  b = xp.where(small, 0.5 - theta2 / 24.0, (1.0 - xp.cos(theta)) / safe2)
   k = _skew(r)
-  eye = jnp.eye(3, dtype=r.dtype)
+  eye = xp.eye(3, dtype=r.dtype)
   return eye + a[..., None, None] * k + b[..., None, None] * (k @ k)
 
 
 def quat_to_rotmat(q: Array) -> Array:
   """Unit quaternions (w, x, y, z) (..., 4) -> rotation matrices (..., 3, 3)."""
-  q = jnp.asarray(q)
-  q = q / jnp.linalg.norm(q, axis=-1, keepdims=True)
+  xp = _ns(q)
+  q = xp.asarray(q)
+  q = q / xp.linalg.norm(q, axis=-1, keepdims=True)
   w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-  return jnp.stack([
-      jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-      jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-      jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+  return xp.stack([
+      xp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+      xp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+      xp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
   ], -2)
 
 
@@ -66,48 +77,58 @@ def rotmat_to_quat(m: Array) -> Array:
   Largest-pivot (Shepperd) method: all four candidate solutions are formed and
   the best-conditioned one is selected, so angles near pi are exact.
   """
-  m = jnp.asarray(m)
+  xp = _ns(m)
+  m = xp.asarray(m)
   m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
   m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
   m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
   tr = m00 + m11 + m22
-  cands = jnp.stack([
-      jnp.stack([1 + tr, m21 - m12, m02 - m20, m10 - m01], -1),
-      jnp.stack([m21 - m12, 1 + m00 - m11 - m22, m01 + m10, m02 + m20], -1),
-      jnp.stack([m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21], -1),
-      jnp.stack([m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22], -1),
+  cands = xp.stack([
+      xp.stack([1 + tr, m21 - m12, m02 - m20, m10 - m01], -1),
+      xp.stack([m21 - m12, 1 + m00 - m11 - m22, m01 + m10, m02 + m20], -1),
+      xp.stack([m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21], -1),
+      xp.stack([m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22], -1),
   ], -2)  # (..., 4, 4): row i is 4*q_i*q
-  pivots = jnp.stack([1 + tr, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
+  pivots = xp.stack([1 + tr, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
                       1 - m00 - m11 + m22], -1)
-  best = jnp.argmax(pivots, axis=-1)
-  q = jnp.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
-  q = q / jnp.linalg.norm(q, axis=-1, keepdims=True)
-  return jnp.where(q[..., :1] < 0, -q, q)
+  best = xp.argmax(pivots, axis=-1)
+  q = xp.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
+  q = q / xp.linalg.norm(q, axis=-1, keepdims=True)
+  return xp.where(q[..., :1] < 0, -q, q)
 
 
-def quat_to_expmap(q: Array) -> Array:
-  """Unit quaternions (..., 4) -> rotation vectors (..., 3) with angle in [0, pi]."""
-  q = jnp.asarray(q)
-  q = jnp.where(q[..., :1] < 0, -q, q)
+def quat_to_expmap(q: Array, canonical: bool = True) -> Array:
+  """Unit quaternions (..., 4) -> rotation vectors (..., 3).
+
+  `canonical=True` maps q and -q to the same vector (angle in [0, pi]);
+  `canonical=False` keeps the quaternion's sign (angle in [0, 2 pi)), so a
+  sign-continuous quaternion track gives a continuous exp-map track.
+  """
+  xp = _ns(q)
+  q = xp.asarray(q)
+  if canonical:
+    q = xp.where(q[..., :1] < 0, -q, q)
   w, v = q[..., 0], q[..., 1:]
-  n2 = jnp.sum(v * v, axis=-1)
+  n2 = xp.sum(v * v, axis=-1)
   small = n2 < _SMALL**2
-  n = jnp.sqrt(jnp.where(small, 1.0, n2))
-  # angle / sin(angle/2) with the Taylor limit 2/w at n -> 0.
-  scale = jnp.where(small, 2.0 / jnp.maximum(w, _SMALL) * (1.0 - n2 / (3.0 * jnp.maximum(w, _SMALL)**2)),
-                    2.0 * jnp.arctan2(n, w) / n)
+  n = xp.sqrt(xp.where(small, 1.0, n2))
+  wsafe = xp.where(xp.abs(w) < _SMALL, _SMALL, w)
+  # angle / sin(angle/2) with the Taylor limit 2/w (1 - n^2 / 3w^2) at n -> 0.
+  scale = xp.where(small, 2.0 / wsafe * (1.0 - n2 / (3.0 * wsafe**2)),
+                   2.0 * xp.arctan2(n, w) / n)
   return v * scale[..., None]
 
 
 def expmap_to_quat(r: Array) -> Array:
   """Rotation vectors (..., 3) -> unit quaternions (..., 4), w >= 0 for |r| <= pi."""
-  r = jnp.asarray(r)
-  theta2 = jnp.sum(r * r, axis=-1)
+  xp = _ns(r)
+  r = xp.asarray(r)
+  theta2 = xp.sum(r * r, axis=-1)
   small = theta2 < _SMALL**2
-  theta = jnp.sqrt(jnp.where(small, 1.0, theta2))
-  half_sinc = jnp.where(small, 0.5 - theta2 / 48.0, jnp.sin(theta / 2) / theta)
-  w = jnp.where(small, 1.0 - theta2 / 8.0, jnp.cos(theta / 2))
-  return jnp.concatenate([w[..., None], r * half_sinc[..., None]], axis=-1)
+  theta = xp.sqrt(xp.where(small, 1.0, theta2))
+  half_sinc = xp.where(small, 0.5 - theta2 / 48.0, xp.sin(theta / 2) / theta)
+  w = xp.where(small, 1.0 - theta2 / 8.0, xp.cos(theta / 2))
+  return xp.concatenate([w[..., None], r * half_sinc[..., None]], axis=-1)
 
 
 def rotmat_to_expmap(m: Array) -> Array:
@@ -120,22 +141,23 @@ def rotmat_to_euler_martinez(m: Array) -> Array:
 
   Equals `Rotation.from_matrix(R.T).as_euler('xyz')` away from gimbal lock.
   """
-  m = jnp.asarray(m)
+  xp = _ns(m)
+  m = xp.asarray(m)
   r02 = m[..., 0, 2]
   gimbal_pos = r02 >= 1.0  # R[0,2] == 1  -> E2 = -pi/2
   gimbal_neg = r02 <= -1.0  # R[0,2] == -1 -> E2 = +pi/2
   gimbal = gimbal_pos | gimbal_neg
-  e2 = -jnp.arcsin(jnp.clip(r02, -1.0, 1.0))
-  c = jnp.cos(e2)
-  c = jnp.where(gimbal, 1.0, c)
-  e1 = jnp.arctan2(m[..., 1, 2] / c, m[..., 2, 2] / c)
-  e3 = jnp.arctan2(m[..., 0, 1] / c, m[..., 0, 0] / c)
-  dlta = jnp.arctan2(m[..., 0, 1], m[..., 0, 2])
-  half_pi = jnp.pi / 2
-  e1 = jnp.where(gimbal_neg, dlta, jnp.where(gimbal_pos, dlta, e1))
-  e2 = jnp.where(gimbal_neg, half_pi, jnp.where(gimbal_pos, -half_pi, e2))
-  e3 = jnp.where(gimbal, 0.0, e3)
-  return jnp.stack([e1, e2, e3], axis=-1)
+  e2 = -xp.arcsin(xp.clip(r02, -1.0, 1.0))
+  c = xp.cos(e2)
+  c = xp.where(gimbal, 1.0, c)
+  e1 = xp.arctan2(m[..., 1, 2] / c, m[..., 2, 2] / c)
+  e3 = xp.arctan2(m[..., 0, 1] / c, m[..., 0, 0] / c)
+  dlta = xp.arctan2(m[..., 0, 1], m[..., 0, 2])
+  half_pi = xp.pi / 2
+  e1 = xp.where(gimbal_neg, dlta, xp.where(gimbal_pos, dlta, e1))
+  e2 = xp.where(gimbal_neg, half_pi, xp.where(gimbal_pos, -half_pi, e2))
+  e3 = xp.where(gimbal, 0.0, e3)
+  return xp.stack([e1, e2, e3], axis=-1)
 
 
 def expmap_to_euler_martinez(r: Array) -> Array:
@@ -144,14 +166,15 @@ def expmap_to_euler_martinez(r: Array) -> Array:
 
 
 def _axis_rotmat(axis: str, angle: Array) -> Array:
-  c, s = jnp.cos(angle), jnp.sin(angle)
-  o, i = jnp.zeros_like(angle), jnp.ones_like(angle)
+  xp = _ns(angle)
+  c, s = xp.cos(angle), xp.sin(angle)
+  o, i = xp.zeros_like(angle), xp.ones_like(angle)
   rows = {
       "X": [[i, o, o], [o, c, -s], [o, s, c]],
       "Y": [[c, o, s], [o, i, o], [-s, o, c]],
       "Z": [[c, -s, o], [s, c, o], [o, o, i]],
   }[axis]
-  return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
+  return xp.stack([xp.stack(r, -1) for r in rows], -2)
 
 
 def euler_to_rotmat(angles: Array, order: str) -> Array:
@@ -163,7 +186,8 @@ def euler_to_rotmat(angles: Array, order: str) -> Array:
   order = order.upper()
   if len(order) != 3 or set(order) != {"X", "Y", "Z"}:
     raise ValueError(f"rotation order must be a permutation of 'XYZ', got {order!r}")
-  angles = jnp.asarray(angles)
+  xp = _ns(angles)
+  angles = xp.asarray(angles)
   out = _axis_rotmat(order[0], angles[..., 0])
   for k in (1, 2):
     out = out @ _axis_rotmat(order[k], angles[..., k])
@@ -182,17 +206,18 @@ def rotmat_to_euler(m: Array, order: str) -> Array:
   i, j, k = (idx[a] for a in order)
   # Sign of the permutation (i, j, k): +1 for cyclic orders such as XYZ.
   sign = 1.0 if (j - i) % 3 == 1 else -1.0
-  m = jnp.asarray(m)
-  s = jnp.clip(sign * m[..., i, k], -1.0, 1.0)
-  b = jnp.arcsin(s)
-  gimbal = jnp.abs(s) > 1.0 - 1e-7
-  a = jnp.arctan2(-sign * m[..., j, k], m[..., k, k])
-  c = jnp.arctan2(-sign * m[..., i, j], m[..., i, i])
+  xp = _ns(m)
+  m = xp.asarray(m)
+  s = xp.clip(sign * m[..., i, k], -1.0, 1.0)
+  b = xp.arcsin(s)
+  gimbal = xp.abs(s) > 1.0 - 1e-7
+  a = xp.arctan2(-sign * m[..., j, k], m[..., k, k])
+  c = xp.arctan2(-sign * m[..., i, j], m[..., i, i])
   # Gimbal lock: only a +/- c is determined; put it all in a.
-  a_g = jnp.arctan2(sign * m[..., k, j], m[..., j, j])
-  a = jnp.where(gimbal, a_g, a)
-  c = jnp.where(gimbal, 0.0, c)
-  return jnp.stack([a, b, c], axis=-1)
+  a_g = xp.arctan2(sign * m[..., k, j], m[..., j, j])
+  a = xp.where(gimbal, a_g, a)
+  c = xp.where(gimbal, 0.0, c)
+  return xp.stack([a, b, c], axis=-1)
 
 
 def quat_slerp(q0: Array, q1: Array, t: Array) -> Array:
@@ -201,15 +226,16 @@ def quat_slerp(q0: Array, q1: Array, t: Array) -> Array:
   Takes the short arc (q1 is flipped when `q0 . q1 < 0`); falls back to
   normalised linear interpolation when the quaternions are nearly equal.
   """
-  q0, q1, t = jnp.asarray(q0), jnp.asarray(q1), jnp.asarray(t)
-  d = jnp.sum(q0 * q1, axis=-1, keepdims=True)
-  q1 = jnp.where(d < 0, -q1, q1)
-  d = jnp.abs(d)
+  xp = _ns(q0, q1, t)
+  q0, q1, t = xp.asarray(q0), xp.asarray(q1), xp.asarray(t)
+  d = xp.sum(q0 * q1, axis=-1, keepdims=True)
+  q1 = xp.where(d < 0, -q1, q1)
+  d = xp.abs(d)
   t = t[..., None] if t.ndim == q0.ndim - 1 else t
   near = d > 1.0 - 1e-6
-  omega = jnp.arccos(jnp.clip(d, -1.0, 1.0))
-  so = jnp.where(near, 1.0, jnp.sin(omega))
-  w0 = jnp.where(near, 1.0 - t, jnp.sin((1.0 - t) * omega) / so)
-  w1 = jnp.where(near, t, jnp.sin(t * omega) / so)
+  omega = xp.arccos(xp.clip(d, -1.0, 1.0))
+  so = xp.where(near, 1.0, xp.sin(omega))
+  w0 = xp.where(near, 1.0 - t, xp.sin((1.0 - t) * omega) / so)
+  w1 = xp.where(near, t, xp.sin(t * omega) / so)
   q = w0 * q0 + w1 * q1
-  return q / jnp.linalg.norm(q, axis=-1, keepdims=True)
+  return q / xp.linalg.norm(q, axis=-1, keepdims=True)

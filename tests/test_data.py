@@ -17,7 +17,7 @@ def test_synthetic_is_seeded_and_in_layout():
   assert all(x.shape[1] == lay.dim == 6 + 3 * lay.num_joints and x.dtype == np.float32 for x in a)
   # Root velocity is the finite difference of root position at 25 Hz.
   x = a[0]
-  np.testing.assert_allclose(x[5:-5, 3:6], (x[6:-4, 0:3] - x[4:-6, 0:3]) * 12.5, atol=1e-4)
+  np.testing.assert_allclose(x[1:, 3:6], (x[1:, 0:3] - x[:-1, 0:3]) * 25.0, atol=1e-4)
 
 
 def test_synthetic_styles_differ_subtly_but_measurably():

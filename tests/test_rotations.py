@@ -111,3 +111,14 @@ def test_hypothesis_rotvec_roundtrip(v):
   m = np.asarray(rt.expmap_to_rotmat(jnp.asarray(v, jnp.float32)))
   np.testing.assert_allclose(m, R.from_rotvec(v).as_matrix(), atol=3e-6)
   np.testing.assert_allclose(R.from_rotvec(np.asarray(rt.rotmat_to_expmap(m))).as_matrix(), m, atol=3e-6)
+
+
+def test_numpy_inputs_stay_float64_numpy():
+  v = _rotvecs(200, seed=5)
+  m = rt.expmap_to_rotmat(v)
+  assert isinstance(m, np.ndarray) and m.dtype == np.float64
+  np.testing.assert_allclose(m, R.from_rotvec(v).as_matrix(), atol=1e-12)
+  np.testing.assert_allclose(R.from_rotvec(rt.rotmat_to_expmap(m)).as_matrix(), m, atol=1e-12)
+  ang = np.random.default_rng(0).uniform(-1, 1, (50, 3))
+  np.testing.assert_allclose(rt.euler_to_rotmat(ang, "ZXY"), R.from_euler("ZXY", ang).as_matrix(),
+                             atol=1e-12)

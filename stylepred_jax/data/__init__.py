@@ -23,10 +23,7 @@ def known_datasets() -> tuple[str, ...]:
 def _load_builtin():
   # Importing registers the builders.
   from stylepred_jax.data import synthetic_dataset  # noqa: F401
-  try:
-    from stylepred_jax.data import h36m  # noqa: F401
-  except ImportError:
-    pass
+  from stylepred_jax.data import h36m, stylized  # noqa: F401
 
 
 def build_dataset(data_config) -> MotionDataset:

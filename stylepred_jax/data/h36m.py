@@ -17,7 +17,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from stylepred_jax.data import register
-from stylepred_jax.data.pipeline import MotionDataset
+from stylepred_jax.data.pipeline import MotionDataset, root_velocity
 from stylepred_jax.layout import FrameLayout
 
 ACTIONS = ("walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning",
@@ -110,15 +110,6 @@ def load_file(path: str | os.PathLike, cache_dir: str | None = "") -> np.ndarray
 def downsample(x: np.ndarray) -> np.ndarray:
   """50 Hz -> 25 Hz by keeping even frame indices (Martinez)."""
   return x[0::2]
-
-
-def root_velocity(pos: np.ndarray, fps: float) -> np.ndarray:
-  """Backward finite difference (units per second); frame 0 copies frame 1."""
-  v = np.zeros_like(pos)
-  v[1:] = (pos[1:] - pos[:-1]) * fps
-  if len(pos) > 1:
-    v[0] = v[1]
-  return v
 
 
 def with_root_velocity(x99: np.ndarray, fps: float = FPS) -> np.ndarray:

@@ -15,6 +15,15 @@ import numpy as np
 from stylepred_jax.layout import FrameLayout
 
 
+def root_velocity(pos: np.ndarray, fps: float) -> np.ndarray:
+  """Root velocity by backward finite difference (units per second); frame 0 copies frame 1."""
+  v = np.zeros_like(pos)
+  v[1:] = (pos[1:] - pos[:-1]) * fps
+  if len(pos) > 1:
+    v[0] = v[1]
+  return v
+
+
 @dataclasses.dataclass
 class MotionDataset:
   """Clips of one dataset, split by clip.

@@ -13,6 +13,7 @@ import dataclasses
 
 import numpy as np
 
+from stylepred_jax.data.pipeline import root_velocity
 from stylepred_jax.layout import FrameLayout, paper_layout
 
 JOINTS = ("hips", "spine", "chest", "neck", "head",
@@ -98,7 +99,7 @@ def generate_clip(style: Style, rng: np.random.Generator, num_frames: int,
       0.95 + s.bounce * cos(2 * phi),
       0.03 * sin(phi) * (1 + 3 * s.sway),
   ], -1)
-  vel = np.gradient(pos, 1.0 / fps, axis=0)
+  vel = root_velocity(pos, fps)
   return np.concatenate([pos, vel, rot.reshape(num_frames, -1)], -1).astype(np.float32)
 
 
