@@ -61,4 +61,5 @@ def get_base_config() -> ml_collections.ConfigDict:
   e.windows_per_label = 64
   e.seed = 0
   e.batch_size = 512
+  e.wrap_euler = False            # True: angle differences modulo 2 pi (BVH sets; not Martinez)
   return c

@@ -30,7 +30,8 @@ def predict_in_chunks(predict: Callable, params, seeds: np.ndarray, horizon: int
 
 
 def method_errors(predict: Callable, params, norm: Normalizer, layout: FrameLayout,
-                  windows: np.ndarray, past: int, horizon: int, chunk: int) -> np.ndarray:
+                  windows: np.ndarray, past: int, horizon: int, chunk: int,
+                  wrap: bool = False) -> np.ndarray:
   """(S, past + horizon, D) raw windows -> (S, horizon) Euler errors of one method.
 
   Ground truth goes through normalise -> denormalise like the predictions, so
@@ -40,7 +41,7 @@ def method_errors(predict: Callable, params, norm: Normalizer, layout: FrameLayo
   pred = predict_in_chunks(predict, params, x[:, :past], horizon, chunk)
   pred_full = norm.denormalize(pred)
   gt_full = norm.denormalize(x[:, past:past + horizon])
-  return np.asarray(metrics.euler_error(jnp.asarray(pred_full), jnp.asarray(gt_full), layout))
+  return np.asarray(metrics.euler_error(jnp.asarray(pred_full), jnp.asarray(gt_full), layout, wrap))
 
 
 def evaluate_labelled(methods: Mapping[str, tuple[Callable, object]], dataset: MotionDataset,
@@ -55,7 +56,7 @@ def evaluate_labelled(methods: Mapping[str, tuple[Callable, object]], dataset: M
          "per_label": {}}
   for name, (predict, params) in methods.items():
     err = method_errors(predict, params, norm, dataset.layout, windows, past, horizon,
-                        int(ecfg.batch_size))
+                        int(ecfg.batch_size), bool(ecfg.get("wrap_euler", False)))
     res["methods"][name] = metrics.summarize(err, frames, seed=int(ecfg.seed))
     res["per_label"][name] = {
         dataset.label_names[l]: metrics.summarize(err[labs == l], frames, seed=int(ecfg.seed))
@@ -84,6 +85,26 @@ def results_markdown(res: Mapping) -> str:
       for name in names:
         m = res["per_label"][name][lab]
         lines.append(f"| {lab} | {name} | " + " | ".join(f"{v:.3f}" for v in m["mean"]) + " |")
+  return "\n".join(lines) + "\n"
+
+
+def styles_markdown(res: Mapping) -> str:
+  """Paper Table 4 layout: one row per style and method, mean [CI], then the average."""
+  hms = res["horizons_ms"]
+  lines = [f"Euler-angle error per style on `{res['dataset']}` ({res.get('split', 'test')} "
+           f"clips), mean [95% bootstrap CI]", "",
+           "| style | method | " + " | ".join(f"{h} ms" for h in hms) + " | n |",
+           "|---" * (len(hms) + 3) + "|"]
+  names = list(res["per_label"])
+  for lab in res["per_label"][names[0]]:
+    for name in names:
+      m = res["per_label"][name][lab]
+      lines.append(f"| {lab} | {name} | " + " | ".join(_fmt(m, i) for i in range(len(hms)))
+                   + f" | {m['n']} |")
+  for name in names:
+    m = res["methods"][name]
+    lines.append(f"| **average** | {name} | " + " | ".join(_fmt(m, i) for i in range(len(hms)))
+                 + f" | {m['n']} |")
   return "\n".join(lines) + "\n"
 
 

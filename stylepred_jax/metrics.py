@@ -8,6 +8,8 @@ L2 norm of the Euler difference over those dimensions.
 """
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -39,16 +41,26 @@ def to_euler(frames: jnp.ndarray, layout: FrameLayout) -> jnp.ndarray:
   return e.reshape(*e.shape[:-2], -1)
 
 
-@jax.jit
-def euler_error_from_angles(pred_e: jnp.ndarray, gt_e: jnp.ndarray) -> jnp.ndarray:
-  """(S, T, E) Euler angles -> (S, T) per-frame errors with the per-sequence std mask."""
+@functools.partial(jax.jit, static_argnames=("wrap",))
+def euler_error_from_angles(pred_e: jnp.ndarray, gt_e: jnp.ndarray, wrap: bool = False) -> jnp.ndarray:
+  """(S, T, E) Euler angles -> (S, T) per-frame errors with the per-sequence std mask.
+
+  `wrap=True` takes each angle difference modulo 2 pi into [-pi, pi]. The
+  Martinez protocol does not (and must not, to reproduce published numbers);
+  BVH skeletons whose rest pose puts joints near +-180 degrees need it, or
+  two nearly identical poses can score ~2 pi.
+  """
   mask = jnp.std(gt_e, axis=1, keepdims=True) > 1e-4
-  return jnp.sqrt(jnp.sum(jnp.where(mask, jnp.square(gt_e - pred_e), 0.0), axis=-1))
+  d = gt_e - pred_e
+  if wrap:
+    d = jnp.arctan2(jnp.sin(d), jnp.cos(d))
+  return jnp.sqrt(jnp.sum(jnp.where(mask, jnp.square(d), 0.0), axis=-1))
 
 
-def euler_error(pred: jnp.ndarray, gt: jnp.ndarray, layout: FrameLayout) -> jnp.ndarray:
+def euler_error(pred: jnp.ndarray, gt: jnp.ndarray, layout: FrameLayout,
+                wrap: bool = False) -> jnp.ndarray:
   """(S, T, D) predictions and ground truth -> (S, T) per-frame Euler errors."""
-  return euler_error_from_angles(to_euler(pred, layout), to_euler(gt, layout))
+  return euler_error_from_angles(to_euler(pred, layout), to_euler(gt, layout), wrap=wrap)
 
 
 def bootstrap_ci(errors: np.ndarray, num_resamples: int = 2000, seed: int = 0,

@@ -239,3 +239,31 @@ def quat_slerp(q0: Array, q1: Array, t: Array) -> Array:
   w1 = xp.where(near, t, xp.sin(t * omega) / so)
   q = w0 * q0 + w1 * q1
   return q / xp.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def unwrap_expmap(r: np.ndarray) -> np.ndarray:
+  """Make an exp-map track continuous along axis 0 (numpy, (T, ..., 3)).
+
+  `r` and `r + 2 pi k r/|r|` are the same rotation; frame by frame, pick
+  the k that lands closest to the previous frame, so a joint that keeps
+  spinning gets a growing angle instead of a 2 pi jump (SPEC s.3).
+  """
+  r = np.array(r, dtype=np.float64, copy=True)
+  two_pi = 2.0 * np.pi
+  for t in range(1, len(r)):
+    prev, cur = r[t - 1], r[t]
+    theta = np.linalg.norm(cur, axis=-1, keepdims=True)
+    pn = np.linalg.norm(prev, axis=-1, keepdims=True)
+    axis = np.where(theta > 1e-8, cur / np.maximum(theta, 1e-12),
+                    prev / np.maximum(pn, 1e-12))
+    proj = np.sum(prev * axis, axis=-1, keepdims=True)
+    k0 = np.round((proj - theta) / two_pi)
+    best, best_d = cur, np.linalg.norm(cur - prev, axis=-1, keepdims=True)
+    for dk in (-1.0, 0.0, 1.0):
+      cand = (theta + two_pi * (k0 + dk)) * axis
+      d = np.linalg.norm(cand - prev, axis=-1, keepdims=True)
+      better = d < best_d - 1e-12
+      best = np.where(better, cand, best)
+      best_d = np.where(better, d, best_d)
+    r[t] = best
+  return r

@@ -156,14 +156,55 @@ def evaluate(exp: Experiment, workdir: str, params=None) -> dict:
   elif c.model.name != "zero_velocity":
     methods[c.model.name] = (make_predict_fn(exp.model), {})
   methods["zero_velocity"] = (make_predict_fn(ZeroVelocity(exp.layout)), {})
+  write_split(exp, workdir)
   if exp.dataset.name == "h36m":
     return _evaluate_h36m(exp, workdir, methods)
+  if exp.dataset.name == "stylized":
+    return _evaluate_styles(exp, workdir, methods)
   t = time.time()
   res = evaluation.evaluate_labelled(methods, exp.dataset, exp.norm, c.eval)
   res["eval_seconds"] = time.time() - t
   jp, mp = evaluation.write_results(res, workdir)
   logging.info("wrote %s and %s", jp, mp)
   return res
+
+
+def write_split(exp: Experiment, workdir: str) -> str:
+  """`workdir/split.json`: which clip is in which split (to check no test clip is trained on)."""
+  os.makedirs(workdir, exist_ok=True)
+  path = os.path.join(workdir, "split.json")
+  ds = exp.dataset
+  with open(path, "w") as f:
+    json.dump({"dataset": ds.name, "labels": list(ds.label_names),
+               "splits": {k: [{"clip": n, "label": ds.label_names[l]}
+                              for n, l in zip(ds.names[k], ds.labels[k])] for k in ds.names}},
+              f, indent=1)
+  return path
+
+
+def _evaluate_styles(exp: Experiment, workdir: str, methods) -> dict:
+  """Per-style table (paper Table 4) with 8 and 256 windows per style."""
+  c = exp.config
+  out = {"dataset": exp.dataset.name, "protocols": {}}
+  md = []
+  for n in tuple(c.eval.windows_per_style):
+    ecfg = c.eval.copy_and_resolve_references()
+    with ecfg.unlocked():
+      ecfg.windows_per_label = int(n)
+    t = time.time()
+    res = evaluation.evaluate_labelled(methods, exp.dataset, exp.norm, ecfg)
+    res["eval_seconds"] = time.time() - t
+    out["protocols"][f"styles{n}"] = res
+    out["horizons_ms"] = res["horizons_ms"]
+    md.append(f"## {n} windows per style\n\n" + evaluation.styles_markdown(res))
+  d = os.path.join(workdir, "eval")
+  os.makedirs(d, exist_ok=True)
+  with open(os.path.join(d, "styles.json"), "w") as f:
+    json.dump(out, f, indent=1)
+  with open(os.path.join(d, "styles.md"), "w") as f:
+    f.write("\n".join(md))
+  logging.info("wrote %s/styles.{json,md}", d)
+  return out
 
 
 def _evaluate_h36m(exp: Experiment, workdir: str, methods) -> dict:
@@ -194,7 +235,9 @@ def train_and_evaluate(config, workdir: str) -> dict:
 
 
 def report_markdown(res: dict) -> str:
-  """Markdown of whatever `evaluate` returned (labelled results or H3.6M protocols)."""
+  """Markdown of whatever `evaluate` returned (labelled results, styles or H3.6M protocols)."""
   if "methods" in res:
     return evaluation.results_markdown(res)
+  if "protocols" in res:
+    return "\n".join(f"## {k}\n\n" + evaluation.styles_markdown(r) for k, r in res["protocols"].items())
   return "\n".join(evaluation.h36m_markdown(r) for r in res.values())

@@ -38,3 +38,18 @@ def h36m_root(tmp_path_factory):
 @pytest.fixture(scope="session")
 def h36m_cache(tmp_path_factory):
   return str(tmp_path_factory.mktemp("h36m_cache"))
+
+
+@pytest.fixture(scope="session")
+def stylized_root(tmp_path_factory):
+  """The shared Bandai stylized walking archives unpacked once per session (skip when absent)."""
+  import tarfile
+  src = SHARED_DATA / "stylized"
+  archives = sorted(src.glob("bandai*-walk.tar.xz"))
+  if not archives:
+    pytest.skip(f"stylized BVH archives not found under {src} (set STYLEPRED_SHARED_DATA)")
+  root = tmp_path_factory.mktemp("stylized")
+  for a in archives:
+    with tarfile.open(a) as t:
+      t.extractall(root, filter="data")
+  return root

@@ -7,8 +7,8 @@ space (so a static parent such as Bandai's `joint_Root` folds in). Joints
 whose channels never change are dropped and restored from the skeleton on the
 way back. Clips are resampled to the target rate by quaternion slerp
 (rotations) and linear interpolation (positions), for any source rate, and
-exp-maps are kept continuous across frames (quaternion sign continuity, no
-2 pi flips).
+exp-maps are kept continuous across frames (`rotations.unwrap_expmap`: no
+2 pi flips, a joint that keeps spinning gets a growing angle).
 """
 from __future__ import annotations
 
@@ -151,8 +151,8 @@ def to_frames(motion: bvh.BVHMotion, fps: float = 25.0, joints: Sequence[int] | 
   quats = _sign_continuous(rotations.rotmat_to_quat(rots))
   u = _resample_times(motion.num_frames, motion.frame_time, fps)
   pos = _interp_linear(pos, u)
-  quats = _sign_continuous(_resample_quats(quats, u))
-  expmaps = rotations.quat_to_expmap(quats, canonical=False)
+  quats = _resample_quats(quats, u)
+  expmaps = rotations.unwrap_expmap(rotations.quat_to_expmap(quats))
   frames = np.concatenate([pos, root_velocity(pos, fps), expmaps.reshape(len(u), -1)], axis=1)
   names = [motion.joint_names[root]] + [motion.joint_names[j] for j in joints]
   return frames.astype(dtype), paper_layout(names, root_orientation_joint=0)

@@ -1,0 +1,62 @@
+"""Stylized walking from BVH (paper Table 4): the Bandai-Namco 7-style walking set by default.
+
+Paper settings: N = 5, 10-frame past, 40-frame future at 25 Hz; per-style
+error with 8 and 256 windows per style. Paper-size model:
+
+  python -m experiments.train --config=configs/stylized_walk.py \
+      --config.data.root=/path/to/bandai2-walk/data --workdir=DIR
+
+CPU-sized variant (LSTM 256, K = 5):
+
+  python -m experiments.train --config=configs/stylized_walk.py:cpu --config.data.root=... --workdir=DIR
+
+Writes DIR/split.json (which clip went where) and DIR/eval/styles.{json,md}.
+Export predictions as BVH: python -m experiments.export_bvh --config=... --workdir=DIR.
+Xia et al. 2015 files: --config.data.naming=xia; any other naming:
+--config.data.naming='(?P<style>[a-z]+)-(?P<content>[a-z]+)-\\d+\\.bvh'.
+"""
+from configs.base import get_base_config
+
+
+def get_config(arg: str | None = None):
+  c = get_base_config()
+  c.data.name = "stylized"
+  c.data.root = ""
+  c.data.naming = "bandai"        # bandai | xia | a regex with a (?P<style>...) group
+  c.data.content = "walk"         # keep files whose content field contains this
+  c.data.styles = ()              # () = every style found
+  c.data.fps = 25.0
+  c.data.split_seed = 0
+
+  c.eval.past = 10
+  c.eval.horizon = 40
+  c.eval.windows_per_style = (8, 256)
+  c.eval.windows_per_label = 8
+  c.eval.batch_size = 512
+  # Bandai's rest pose puts the legs near 180 degrees, where Euler angles wrap:
+  # score angle differences modulo 2 pi (the H3.6M protocol does not).
+  c.eval.wrap_euler = True
+
+  c.train.steps_per_epoch = 200
+  c.train.num_epochs = 150
+  c.train.checkpoint_every = 1000
+
+  if arg == "cpu":
+    c.model.lstm_hidden = 256
+    c.train.unroll = 5
+    c.train.grad_clip = 1.0
+    c.train.num_steps = 3000
+  elif arg == "smoke":
+    c.model.lstm_hidden = 16
+    c.model.pred_hidden = (16, 16)
+    c.model.recon_hidden = (16, 16)
+    c.train.batch_size = 8
+    c.train.unroll = 2
+    c.train.num_steps = 4
+    c.train.steps_per_epoch = 2
+    c.train.log_every = 2
+    c.train.checkpoint_every = 2
+    c.eval.windows_per_style = (4,)
+  elif arg:
+    raise ValueError(f"configs/stylized_walk.py: unknown config argument {arg!r}; expected 'cpu', 'smoke' or nothing")
+  return c

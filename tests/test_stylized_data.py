@@ -1,0 +1,68 @@
+"""The real Bandai-Namco stylized walking sets (../shared/data/stylized)."""
+import json
+
+import numpy as np
+import pytest
+
+from stylepred_jax.data import bvh, stylized
+
+pytestmark = pytest.mark.data
+
+
+def test_all_bandai_files_load_and_roundtrip(stylized_root, tmp_path):
+  files = sorted(stylized_root.glob("bandai*-walk/data/*.bvh"))
+  assert len(files) == 175 + 30
+  worst_write, worst_layout = 0.0, 0.0
+  for i, f in enumerate(files):
+    m = bvh.read(f)
+    assert len(m.joint_names) == 22 and all(len(c) == 6 for c in m.channels)
+    if i % 5:
+      continue                                  # the FK checks on every fifth clip (time)
+    fk = bvh.forward_kinematics(m)
+    p = tmp_path / "rt.bvh"
+    bvh.write(m, p)
+    back = bvh.read(p)
+    assert np.array_equal(back.values, m.values)
+    worst_write = max(worst_write, np.abs(bvh.forward_kinematics(back) - fk).max())
+    frames, layout = stylized.to_frames(m, fps=stylized.source_fps(m.frame_time), dtype=np.float64)
+    again = stylized.from_frames(frames, layout, m, fps=stylized.source_fps(m.frame_time))
+    worst_layout = max(worst_layout, np.abs(bvh.forward_kinematics(again) - fk).max())
+  assert worst_write == 0.0 and worst_layout < 1e-5
+
+
+def test_resampled_bandai_clip_is_continuous(stylized_root):
+  f = sorted(stylized_root.glob("bandai2-walk/data/*.bvh"))[0]
+  m = bvh.read(f)
+  frames, layout = stylized.to_frames(m, fps=25.0)
+  assert frames.dtype == np.float32
+  assert len(frames) == int(np.floor((m.num_frames - 1) * 25.0 / 30.0 + 1e-9)) + 1
+  assert layout.joint_names[0] == "Hips" and "joint_Root" not in layout.joint_names
+  native, _ = stylized.to_frames(m, fps=30.0)
+  step25 = np.abs(np.diff(frames[:, 6:], axis=0)).max()
+  step30 = np.abs(np.diff(native[:, 6:], axis=0)).max()
+  assert step25 < 1.5 * step30 < 1.0            # no jumps beyond the motion's own speed
+
+
+def test_stylized_dataset_split_by_clip(stylized_root, tmp_path):
+  from configs import stylized_walk
+  from stylepred_jax import trainer
+  c = stylized_walk.get_config("smoke")
+  c.data.root = str(stylized_root / "bandai2-walk" / "data")
+  exp = trainer.setup(c)
+  ds = exp.dataset
+  assert ds.label_names == ("active", "elderly", "exhausted", "feminine", "masculine", "normal", "youthful")
+  counts = {s: 0 for s in ds.label_names}
+  for split in ("train", "val", "test"):
+    for lab in ds.labels[split]:
+      counts[ds.label_names[lab]] += 1
+  assert counts == {"active": 32, "elderly": 17, "exhausted": 23, "feminine": 27,
+                    "masculine": 25, "normal": 24, "youthful": 27}
+  path = trainer.write_split(exp, str(tmp_path))
+  saved = json.load(open(path))["splits"]
+  train = {e["clip"] for e in saved["train"]}
+  test = {e["clip"] for e in saved["test"]}
+  assert train and test and not train & test
+  for s in ds.label_names:                      # every style is in every split, ~5:1:1
+    n = [sum(e["label"] == s for e in saved[k]) for k in ("train", "val", "test")]
+    assert min(n) >= 1 and n[0] >= 3 * n[2]
+  assert ds.layout.dim == 6 + 3 * ds.layout.num_joints and ds.clips["train"][0].shape[1] == ds.layout.dim
