@@ -47,6 +47,8 @@ def get_base_config() -> ml_collections.ConfigDict:
   t.learning_rate = 5e-3
   t.lr_decay_per_epoch = 0.98
   t.grad_clip = 0.0               # 0: off (the paper does not clip)
+  t.optimizer = "adam"            # adam | sgd
+  t.teacher_start = 1.0           # scheduled sampling P at epoch 0
   t.teacher_decay_per_epoch = 0.025
   t.teacher_floor = 0.0
   t.backprop_through_feedback = False

@@ -42,3 +42,10 @@ def motion_loss(out: Mapping[str, jnp.ndarray], frames: jnp.ndarray, num_cond: i
   total = (weights["kl"] * terms["l_kl"] + weights["pre"] * terms["l_pre"]
            + weights["recon"] * terms["l_recon"] + weights["smooth"] * terms["l_smooth"])
   return total, terms
+
+
+def mse_loss(pred: jnp.ndarray, target: jnp.ndarray) -> tuple[jnp.ndarray, dict[str, jnp.ndarray]]:
+  """Mean squared error over every element (Martinez seq2seq, TP-RNN; BASELINES.md)."""
+  l = jnp.mean(jnp.square(pred - target))
+  z = jnp.zeros((), pred.dtype)
+  return l, {"l_pre": l, "l_recon": z, "l_smooth": z, "l_kl": z}

@@ -1,10 +1,20 @@
 """The one autoregressive rollout (SPEC s.2 "Rollout"): a `lax.scan` over the horizon.
 
-Predict c_{N+1} from the window, slide the window, repeat. The same function
-serves evaluation and sampling (feedback of the model's own predictions) and
-the training unroll with scheduled sampling (Bengio et al. 2015): at step k
-the frame fed back is the ground truth where `teacher_mask[k]` is true and the
-prediction otherwise.
+Every model is driven through the same three calls on a *carry*:
+
+  carry = init_carry(seed_frames)          # from the conditioning frames
+  pred, carry, aux = step(carry)           # predict the next frame
+  carry = feed(carry, frame)               # append the frame actually used next
+
+For window models (the paper's model, zero/constant velocity) the carry is
+the last N frames and `feed` slides the window. Stateful baselines (Martinez
+seq2seq, TP-RNN) carry their recurrent state and define the three methods
+themselves (`model.stateful = True`).
+
+The same function serves evaluation and sampling (feeding back the model's
+own predictions) and the training unroll with scheduled sampling (Bengio et
+al. 2015): at step k the fed frame is the ground truth where
+`teacher_mask[:, k]` is true and the prediction otherwise.
 """
 from __future__ import annotations
 
@@ -16,34 +26,59 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-StepFn = Callable[[jnp.ndarray, jax.Array], tuple[jnp.ndarray, Any]]
+
+def _window_init(model, seed_frames):
+  return seed_frames[:, -model.num_cond:]
 
 
-def rollout(step_fn: StepFn, seed_frames: jnp.ndarray, horizon: int, *, num_cond: int,
-            rng: jax.Array | None = None, teacher: jnp.ndarray | None = None,
-            teacher_mask: jnp.ndarray | None = None, stop_feedback_grad: bool = False,
-            ) -> tuple[jnp.ndarray, Any]:
-  """Autoregressive rollout.
+def _window_feed(window, frame):
+  return jnp.concatenate([window[:, 1:], frame[:, None].astype(window.dtype)], axis=1)
+
+
+def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
+            train: bool = False, rng: jax.Array | None = None,
+            teacher: jnp.ndarray | None = None, teacher_mask: jnp.ndarray | None = None,
+            stop_feedback_grad: bool = False) -> tuple[jnp.ndarray, Any]:
+  """Autoregressive rollout of `model` from `seed_frames`.
 
   Args:
-    step_fn: `(window (B, num_cond, D), rng) -> (next frame (B, D), aux)`.
-    seed_frames: (B, T0, D) conditioning frames, T0 >= num_cond; the last
-      `num_cond` are the first window.
-    horizon: number of frames to predict (static).
-    num_cond: window length N.
-    rng: split once per step and handed to `step_fn` (None: a fixed key).
+    model: a Flax module (window model, or `stateful` with init_carry/step/feed).
+    params: its parameters (`{}` for parameter-free baselines).
+    seed_frames: (B, T0, D) conditioning frames, T0 >= model.num_cond.
+    horizon: frames to predict (static).
+    train: training mode (latent sampling); needs `rng`.
+    rng: split once per step for the model's `latent` stream.
     teacher: (B, horizon, D) ground-truth continuation, for teacher forcing.
-    teacher_mask: (B, horizon) bool, True where the ground truth is fed back.
+    teacher_mask: (B, horizon) bool, True where the ground truth is fed.
     stop_feedback_grad: no gradient through fed-back predictions.
 
   Returns:
-    predictions (B, horizon, D) and the per-step `aux` stacked on axis 1.
+    predictions (B, horizon, D) and the model's per-step `aux` stacked on axis 1.
   """
   chex.assert_rank(seed_frames, 3)
-  if seed_frames.shape[1] < num_cond:
-    raise ValueError(f"rollout needs {num_cond} seed frames, got {seed_frames.shape[1]}")
+  if seed_frames.shape[1] < model.num_cond:
+    raise ValueError(f"rollout needs {model.num_cond} seed frames, got {seed_frames.shape[1]}")
   b, _, d = seed_frames.shape
-  window = seed_frames[:, -num_cond:]
+  variables = {"params": params}
+  stateful = getattr(model, "stateful", False)
+
+  if stateful:
+    carry = model.apply(variables, seed_frames, method="init_carry")
+  else:
+    carry = _window_init(model, seed_frames)
+
+  def step(carry, r):
+    rngs = {"latent": r} if train else None
+    if stateful:
+      return model.apply(variables, carry, train=train, rngs=rngs, method="step")
+    out = model.apply(variables, carry, train=train, rngs=rngs)
+    return out["pred"], carry, dict(out, last=carry[:, -1])
+
+  def feed(carry, frame):
+    if stateful:
+      return model.apply(variables, carry, frame, method="feed")
+    return _window_feed(carry, frame)
+
   rng = jax.random.PRNGKey(0) if rng is None else rng
   xs = {"rng": jax.random.split(rng, horizon)}
   if teacher is not None:
@@ -52,35 +87,23 @@ def rollout(step_fn: StepFn, seed_frames: jnp.ndarray, horizon: int, *, num_cond
     xs["teacher"] = jnp.swapaxes(teacher, 0, 1)
     xs["mask"] = jnp.swapaxes(teacher_mask, 0, 1)
 
-  def body(win, x):
-    nxt, aux = step_fn(win, x["rng"])
-    feed = jax.lax.stop_gradient(nxt) if stop_feedback_grad else nxt
+  def body(carry, x):
+    pred, carry, aux = step(carry, x["rng"])
+    frame = jax.lax.stop_gradient(pred) if stop_feedback_grad else pred
     if teacher is not None:
-      feed = jnp.where(x["mask"][:, None], x["teacher"], feed)
-    win = jnp.concatenate([win[:, 1:], feed[:, None].astype(win.dtype)], axis=1)
-    return win, (nxt, aux)
+      frame = jnp.where(x["mask"][:, None], x["teacher"], frame)
+    return feed(carry, frame), (pred, aux)
 
-  _, (preds, aux) = jax.lax.scan(body, window, xs)
+  _, (preds, aux) = jax.lax.scan(body, carry, xs)
   swap = lambda a: jnp.swapaxes(a, 0, 1) if a.ndim >= 2 else a
   return jnp.swapaxes(preds, 0, 1), jax.tree_util.tree_map(swap, aux)
 
 
-def model_step_fn(model: nn.Module, params, train: bool = False) -> StepFn:
-  """`step_fn` of a Flax model: deterministic unless `train` (latent sampling)."""
-  variables = {"params": params}
-
-  def step(window, rng):
-    out = model.apply(variables, window, train=train, rngs={"latent": rng} if train else None)
-    return out["pred"], out
-  return step
-
-
 def make_predict_fn(model: nn.Module) -> Callable:
-  """Jitted `predict(params, seed_frames, horizon) -> (B, horizon, D)` for evaluation."""
+  """Jitted `predict(params, seed_frames, horizon) -> (B, horizon, D)` (deterministic)."""
 
   @functools.partial(jax.jit, static_argnames=("horizon",))
   def predict(params, seed_frames, horizon: int):
-    preds, _ = rollout(model_step_fn(model, params), seed_frames, horizon,
-                       num_cond=model.num_cond)
+    preds, _ = rollout(model, params, seed_frames, horizon)
     return preds
   return predict

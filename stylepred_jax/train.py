@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import optax
 from flax.training import train_state
 
-from stylepred_jax.losses import motion_loss
+from stylepred_jax.losses import motion_loss, mse_loss
 from stylepred_jax.rollout import rollout
 
 
@@ -24,14 +24,26 @@ def make_optimizer(tcfg, steps_per_epoch: int) -> optax.GradientTransformation:
   parts = []
   if tcfg.grad_clip and tcfg.grad_clip > 0:
     parts.append(optax.clip_by_global_norm(tcfg.grad_clip))
-  parts.append(optax.adam(learning_rate_schedule(tcfg, steps_per_epoch)))
+  lr = learning_rate_schedule(tcfg, steps_per_epoch)
+  name = tcfg.get("optimizer", "adam")
+  if name == "adam":
+    parts.append(optax.adam(lr))
+  elif name == "sgd":
+    parts.append(optax.sgd(lr))
+  else:
+    raise ValueError(f"config.train.optimizer={name!r}; expected 'adam' or 'sgd'")
   return optax.chain(*parts)
 
 
 def teacher_probability(step, tcfg, steps_per_epoch: int):
-  """Scheduled sampling P(epoch) = max(floor, 1 - decay * epoch) (Bengio et al. 2015)."""
+  """Scheduled sampling P(epoch) = clip(start - decay * epoch, floor, 1) (Bengio et al. 2015).
+
+  The paper: start 1, decay 0.025. Sampling-based baselines (Martinez,
+  TP-RNN) always feed their own predictions: start 0.
+  """
   epoch = step // steps_per_epoch
-  return jnp.clip(1.0 - tcfg.teacher_decay_per_epoch * epoch, tcfg.teacher_floor, 1.0)
+  start = tcfg.get("teacher_start", 1.0)
+  return jnp.clip(start - tcfg.teacher_decay_per_epoch * epoch, tcfg.teacher_floor, 1.0)
 
 
 def create_train_state(model: nn.Module, rng: jax.Array, example_frames: jnp.ndarray,
@@ -52,6 +64,7 @@ def make_train_step(model: nn.Module, tcfg, steps_per_epoch: int) -> Callable:
   """
   n = model.num_cond
   weights = {k: float(tcfg.loss_weights[k]) for k in ("kl", "pre", "recon", "smooth")}
+  loss_kind = getattr(model, "loss", "paper")
   schedule = learning_rate_schedule(tcfg, steps_per_epoch)
 
   def train_step(state: train_state.TrainState, batch: dict[str, Any], rng: jax.Array):
@@ -64,13 +77,12 @@ def make_train_step(model: nn.Module, tcfg, steps_per_epoch: int) -> Callable:
     mask = jax.random.bernoulli(mask_rng, p_teacher, (b, k))
 
     def loss_fn(params):
-      def step_fn(window, r):
-        out = model.apply({"params": params}, window, train=True, rngs={"latent": r})
-        return out["pred"], dict(out, last=window[:, -1])
-      _, out = rollout(step_fn, frames[:, :n], k, num_cond=n, rng=model_rng,
-                       teacher=frames[:, n:], teacher_mask=mask,
-                       stop_feedback_grad=not tcfg.backprop_through_feedback)
-      return motion_loss(out, frames, n, weights)
+      preds, out = rollout(model, params, frames[:, :n], k, train=True, rng=model_rng,
+                           teacher=frames[:, n:], teacher_mask=mask,
+                           stop_feedback_grad=not tcfg.backprop_through_feedback)
+      if loss_kind == "mse":
+        return mse_loss(preds, frames[:, n:])
+      return motion_loss(dict(out, pred=preds), frames, n, weights)
 
     (loss, terms), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
     new_state = state.apply_gradients(grads=grads)

@@ -7,7 +7,7 @@ import pytest
 from stylepred_jax.data import synthetic
 from stylepred_jax.models import build_model
 from stylepred_jax.models.stylepred import joint_tokens
-from stylepred_jax.rollout import make_predict_fn, model_step_fn, rollout
+from stylepred_jax.rollout import make_predict_fn, rollout
 
 LAYOUT = synthetic.layout()
 
@@ -96,13 +96,12 @@ def test_rollout_teacher_forcing_feeds_ground_truth(smoke):
   params, _ = _init(model)
   frames = jax.random.normal(jax.random.PRNGKey(8), (2, model.num_cond + 4, LAYOUT.dim))
   n = model.num_cond
-  step = model_step_fn(model, params)
-  preds, _ = rollout(step, frames[:, :n], 4, num_cond=n, teacher=frames[:, n:],
+  preds, _ = rollout(model, params, frames[:, :n], 4, teacher=frames[:, n:],
                      teacher_mask=jnp.ones((2, 4), bool))
   one_step = jnp.stack([model.apply({"params": params}, frames[:, k:k + n])["pred"]
                         for k in range(4)], 1)
   np.testing.assert_allclose(preds, one_step, rtol=1e-5, atol=1e-5)
-  free, _ = rollout(step, frames[:, :n], 4, num_cond=n, teacher=frames[:, n:],
+  free, _ = rollout(model, params, frames[:, :n], 4, teacher=frames[:, n:],
                     teacher_mask=jnp.zeros((2, 4), bool))
   np.testing.assert_allclose(free, make_predict_fn(model)(params, frames[:, :n], horizon=4),
                              rtol=1e-5, atol=1e-5)
@@ -114,7 +113,7 @@ def test_predict_compiles_once_per_shape(smoke):
 
   @chex.assert_max_traces(n=1)
   def body(params, seed):
-    preds, _ = rollout(model_step_fn(model, params), seed, 5, num_cond=model.num_cond)
+    preds, _ = rollout(model, params, seed, 5)
     return preds
   f = jax.jit(body)
   for i in range(3):
