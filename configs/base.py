@@ -37,6 +37,9 @@ def get_base_config() -> ml_collections.ConfigDict:
   m.pred_hidden = (256, 512)
   m.recon_hidden = (288, 512)
   m.pred_init_scale = 1e-2
+  # RNN baselines (BASELINES.md): seq2seq GRU / TP-RNN LSTM width, TP-RNN LeakyReLU slope.
+  m.rnn_hidden = 1024
+  m.tprnn_alpha = 0.3
 
   t = c.train = ml_collections.ConfigDict()
   t.batch_size = 32

@@ -46,6 +46,7 @@ def get_config(arg: str | None = None):
 
   if arg == "cpu":
     c.model.lstm_hidden = 256
+    c.model.rnn_hidden = 256
     c.train.unroll = 5
     c.train.grad_clip = 1.0
     c.train.steps_per_epoch = 200
@@ -53,6 +54,7 @@ def get_config(arg: str | None = None):
   elif arg == "smoke":
     c.data.actions = ("walking", "eating")
     c.model.lstm_hidden = 16
+    c.model.rnn_hidden = 16
     c.model.pred_hidden = (16, 16)
     c.model.recon_hidden = (16, 16)
     c.train.batch_size = 8

@@ -28,6 +28,7 @@ def get_config(arg: str | None = None):
 
   # CPU-sized model (the paper's is lstm_hidden=1024; see configs/base.py).
   c.model.lstm_hidden = 256
+  c.model.rnn_hidden = 256        # seq2seq / TP-RNN baselines, CPU-sized
   c.train.batch_size = 32
   c.train.unroll = 5               # K; cost is linear in K (10 halves the steps/s)
   c.train.num_steps = 2000
@@ -41,6 +42,7 @@ def get_config(arg: str | None = None):
     c.data.min_frames = 60
     c.data.max_frames = 80
     c.model.lstm_hidden = 16
+    c.model.rnn_hidden = 16
     c.model.pred_hidden = (16, 16)
     c.model.recon_hidden = (16, 16)
     c.model.latent_dim = 8

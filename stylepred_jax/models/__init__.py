@@ -5,10 +5,12 @@ import flax.linen as nn
 
 from stylepred_jax.layout import FrameLayout
 from stylepred_jax.models.baselines import ConstantVelocity, ZeroVelocity
+from stylepred_jax.models.rnn_baselines import TPRNN, Seq2Seq
 from stylepred_jax.models.stylepred import StylePred
 
-MODELS = ("stylepred", "zero_velocity", "constant_velocity")
-TRAINABLE = {"stylepred": True, "zero_velocity": False, "constant_velocity": False}
+MODELS = ("stylepred", "zero_velocity", "constant_velocity", "seq2seq", "tprnn")
+TRAINABLE = {"stylepred": True, "zero_velocity": False, "constant_velocity": False,
+             "seq2seq": True, "tprnn": True}
 
 
 def _choice(cfg, key, allowed):
@@ -25,6 +27,10 @@ def build_model(cfg, layout: FrameLayout) -> nn.Module:
     return ZeroVelocity(layout)
   if name == "constant_velocity":
     return ConstantVelocity(layout)
+  if name == "seq2seq":
+    return Seq2Seq(layout, num_cond=cfg.num_cond, hidden=cfg.rnn_hidden)
+  if name == "tprnn":
+    return TPRNN(layout, num_cond=cfg.num_cond, hidden=cfg.rnn_hidden, alpha=cfg.tprnn_alpha)
   if not layout.root_columns:
     raise ValueError("the temporal encoder needs root position/velocity columns, "
                      "and the dataset layout has none")

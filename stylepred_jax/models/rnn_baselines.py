@@ -1,0 +1,152 @@
+"""Stateful RNN baselines under the shared rollout contract (BASELINES.md).
+
+Both carry their recurrent state through `init_carry / step / feed`
+(`stylepred_jax.rollout`), so evaluation, sampling and training unroll them
+with the same `lax.scan` as the paper's model. Cells are written out on
+explicit parameters so the encoder scan and the decoder steps share weights
+(Martinez's tied seq2seq; TP-RNN's shared level-1 LSTM).
+"""
+from __future__ import annotations
+
+import chex
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+_glorot = nn.initializers.glorot_uniform()
+
+
+def _uniform(scale: float):
+  def init(key, shape, dtype=jnp.float32):
+    return jax.random.uniform(key, shape, dtype, -scale, scale)
+  return init
+
+
+class Seq2Seq(nn.Module):
+  """Martinez et al. 2017, "Residual sup." seq2seq: one tied GRU(1024), residual output.
+
+  Kept from the released code (BASELINES.md s.1): the TF1 GRU form (reset gate
+  on h before the matmul, gate bias 1.0, Glorot kernels), the U(-0.04, 0.04)
+  output layer, the residual `y_{t+1} = y_t + W h_t + b`, the encoder over the
+  first `num_cond - 1` frames with the last conditioning frame as the first
+  decoder input, and sampling-based training (own predictions fed back, with
+  gradient). Dropped: the 15-d action one-hot (the paper compares
+  action-agnostic methods).
+  """
+  layout: object
+  num_cond: int = 50
+  hidden: int = 1024
+  stateful: bool = True
+  loss: str = "mse"
+
+  def setup(self):
+    d, h = self.layout.dim, self.hidden
+    self.wg = self.param("gates_kernel", _glorot, (d + h, 2 * h))
+    self.bg = self.param("gates_bias", nn.initializers.ones, (2 * h,))
+    self.wc = self.param("candidate_kernel", _glorot, (d + h, h))
+    self.bc = self.param("candidate_bias", nn.initializers.zeros, (h,))
+    self.wo = self.param("out_kernel", _uniform(0.04), (h, d))
+    self.bo = self.param("out_bias", _uniform(0.04), (d,))
+
+  def _gru(self, x, h):
+    g = jax.nn.sigmoid(jnp.concatenate([x, h], -1) @ self.wg + self.bg)
+    r, u = jnp.split(g, 2, axis=-1)
+    c = jnp.tanh(jnp.concatenate([x, r * h], -1) @ self.wc + self.bc)
+    return u * h + (1.0 - u) * c
+
+  def init_carry(self, seed):
+    chex.assert_rank(seed, 3)
+    h0 = jnp.zeros((seed.shape[0], self.hidden), seed.dtype)
+    enc = jnp.swapaxes(seed[:, -self.num_cond:-1], 0, 1)
+    h, _ = jax.lax.scan(lambda h, x: (self._gru(x, h), None), h0, enc)
+    return {"h": h, "x": seed[:, -1]}
+
+  def step(self, carry, train: bool = False):
+    h = self._gru(carry["x"], carry["h"])
+    pred = carry["x"] + h @ self.wo + self.bo
+    return pred, {"h": h, "x": carry["x"]}, {"last": carry["x"]}
+
+  def feed(self, carry, frame):
+    return {"h": carry["h"], "x": frame}
+
+  def __call__(self, seed, train: bool = False):
+    """One prediction from a seed (for init and shape checks)."""
+    return {"pred": self.step(self.init_carry(seed), train)[0]}
+
+
+class TPRNN(nn.Module):
+  """TP-RNN basic model (Chiu et al. 2019): M = 2 levels, K = 2 phases, on velocities.
+
+  Kept from the released code (BASELINES.md s.2): velocity input u_t = x_t -
+  x_{t-1} (u_0 = 0); TF1 BasicLSTMCell gates (i, j, f, o) with forget bias +1
+  and zero bias init; level 1 has one LSTM weight set and two phase states,
+  updating phase (t - 1) mod 2 at step t from level 0's same-step output; the
+  MLP head 256 -> 128 -> D with LeakyReLU(0.3) reads [u_t, h0_{t-1}, h1_{t-1}]
+  (the *one-step-stale* LSTM outputs, which produced the published numbers);
+  residual x_{t+1} = x_t + MLP; always autoregressive, gradients through the
+  fed-back predictions. Not kept: test-set checkpoint selection, the unused
+  activity head.
+  """
+  layout: object
+  num_cond: int = 50
+  hidden: int = 1024
+  alpha: float = 0.3
+  stateful: bool = True
+  loss: str = "mse"
+
+  def setup(self):
+    d, h = self.layout.dim, self.hidden
+    self.w0 = self.param("lstm0_kernel", _glorot, (d + h, 4 * h))
+    self.b0 = self.param("lstm0_bias", nn.initializers.zeros, (4 * h,))
+    self.w1 = self.param("lstm1_kernel", _glorot, (2 * h, 4 * h))
+    self.b1 = self.param("lstm1_bias", nn.initializers.zeros, (4 * h,))
+    self.mlp = [nn.Dense(256, kernel_init=_glorot), nn.Dense(128, kernel_init=_glorot),
+                nn.Dense(d, kernel_init=_glorot)]
+
+  @staticmethod
+  def _lstm(w, b, x, state):
+    c, h = state
+    i, j, f, o = jnp.split(jnp.concatenate([x, h], -1) @ w + b, 4, axis=-1)
+    c = c * jax.nn.sigmoid(f + 1.0) + jax.nn.sigmoid(i) * jnp.tanh(j)
+    return c, jnp.tanh(c) * jax.nn.sigmoid(o)
+
+  def _update(self, s, u):
+    """One time step of the recurrent stack consuming velocity u at step s["t"]."""
+    s0 = self._lstm(self.w0, self.b0, u, s["l0"])
+    phase = (s["t"] - 1) % 2
+    sel = jax.tree_util.tree_map(lambda a, b: jnp.where(phase == 0, a, b), s["l1p0"], s["l1p1"])
+    new = self._lstm(self.w1, self.b1, s0[1], sel)
+    p0 = jax.tree_util.tree_map(lambda n, o: jnp.where(phase == 0, n, o), new, s["l1p0"])
+    p1 = jax.tree_util.tree_map(lambda n, o: jnp.where(phase == 1, n, o), new, s["l1p1"])
+    return dict(s, l0=s0, l1p0=p0, l1p1=p1, h0=s0[1], h1=new[1], t=s["t"] + 1)
+
+  def _head(self, u, h0, h1):
+    z = jnp.concatenate([u, h0, h1], -1)
+    for k, layer in enumerate(self.mlp):
+      z = layer(z)
+      if k < 2:
+        z = nn.leaky_relu(z, self.alpha)
+    return z
+
+  def init_carry(self, seed):
+    chex.assert_rank(seed, 3)
+    seed = seed[:, -self.num_cond:]
+    b, h = seed.shape[0], self.hidden
+    z = jnp.zeros((b, h), seed.dtype)
+    s = {"l0": (z, z), "l1p0": (z, z), "l1p1": (z, z), "h0": z, "h1": z,
+         "t": jnp.zeros((), jnp.int32)}
+    vel = jnp.concatenate([jnp.zeros_like(seed[:, :1]), seed[:, 1:] - seed[:, :-1]], 1)
+    # Steps t = 0 .. num_cond - 2 consume ground-truth velocities (no prediction).
+    s, _ = jax.lax.scan(lambda s, u: (self._update(s, u), None), s,
+                        jnp.swapaxes(vel[:, :-1], 0, 1))
+    return dict(s, x=seed[:, -1], u=vel[:, -1])
+
+  def step(self, carry, train: bool = False):
+    pred = carry["x"] + self._head(carry["u"], carry["h0"], carry["h1"])
+    return pred, self._update(carry, carry["u"]), {"last": carry["x"]}
+
+  def feed(self, carry, frame):
+    return dict(carry, u=frame - carry["x"], x=frame)
+
+  def __call__(self, seed, train: bool = False):
+    return {"pred": self.step(self.init_carry(seed), train)[0]}

@@ -1,0 +1,83 @@
+"""Martinez seq2seq and TP-RNN: sizes and the semantics BASELINES.md specifies."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from stylepred_jax.layout import FrameLayout
+from stylepred_jax.models.rnn_baselines import TPRNN, Seq2Seq
+from stylepred_jax.rollout import make_predict_fn
+
+H36M_54 = FrameLayout(dim=54, root_pos=(0, 1, 2), root_vel=(-1, -1, -1),
+                      rot_columns=tuple((3 + 3 * j, 4 + 3 * j, 5 + 3 * j) for j in range(17)),
+                      joint_names=tuple(f"j{j}" for j in range(17)), scored_joints=tuple(range(1, 17)))
+
+
+def _params(model, b=2, t=50, d=54, seed=0):
+  x = jax.random.normal(jax.random.PRNGKey(seed), (b, t, d))
+  return model.init({"params": jax.random.PRNGKey(1)}, x)["params"], x
+
+
+def _count(p):
+  return sum(a.size for a in jax.tree_util.tree_leaves(p))
+
+
+def test_paper_size_parameter_counts():
+  s2s, _ = _params(Seq2Seq(H36M_54), b=1, t=50)
+  assert abs(_count(s2s) - 3.37e6) < 0.01e6          # BASELINES.md: ~3.37 M without one-hot
+  tp, _ = _params(TPRNN(H36M_54), b=1, t=50)
+  assert abs(_count(tp) - 13.39e6) < 0.01e6          # 4.42 + 8.39 + 0.58 M
+  assert tp["lstm1_kernel"].shape == (2048, 4096) and tp["mlp_0"]["kernel"].shape == (2102, 256)
+
+
+def test_seq2seq_is_residual_and_feeds_back_its_predictions():
+  m = Seq2Seq(H36M_54, num_cond=10, hidden=32)
+  p, x = _params(m, t=10)
+  zero = jax.tree_util.tree_map(jnp.zeros_like, p)
+  zero_out = dict(p, out_kernel=zero["out_kernel"], out_bias=zero["out_bias"])
+  np.testing.assert_allclose(make_predict_fn(m)(zero_out, x, 4), jnp.repeat(x[:, -1:], 4, 1))
+  preds = make_predict_fn(m)(p, x, 4)
+  # Python loop over the TF1 GRU equations: the encoder reads frames 0..8, the
+  # decoder's first input is frame 9, then its own outputs.
+  h = jnp.zeros((2, 32))
+  gru = lambda xi, h: m.apply({"params": p}, xi, h, method=m._gru)
+  for t in range(9):
+    h = gru(x[:, t], h)
+  y, want = x[:, 9], []
+  for _ in range(4):
+    h = gru(y, h)
+    y = y + h @ p["out_kernel"] + p["out_bias"]
+    want.append(y)
+  np.testing.assert_allclose(preds, jnp.stack(want, 1), rtol=1e-5, atol=1e-5)
+  # TF1 GRU form: gate bias starts at 1.0, reset applied to h before the matmul.
+  assert np.all(p["gates_bias"] == 1.0)
+
+
+def test_tprnn_level1_phases_alternate():
+  m = TPRNN(H36M_54, num_cond=6, hidden=16)
+  p, x = _params(m, t=6)
+  z = jnp.zeros((2, 16))
+  s = {"l0": (z, z), "l1p0": (z, z), "l1p1": (z, z), "h0": z, "h1": z, "t": jnp.zeros((), jnp.int32)}
+  u = jax.random.normal(jax.random.PRNGKey(3), (2, 54))
+  for t in range(6):
+    new = m.apply({"params": p}, s, u, method=m._update)
+    changed0 = not np.allclose(new["l1p0"][1], s["l1p0"][1])
+    changed1 = not np.allclose(new["l1p1"][1], s["l1p1"][1])
+    assert (changed0, changed1) == ((False, True) if t % 2 == 0 else (True, False)), t
+    phase = "l1p1" if t % 2 == 0 else "l1p0"
+    np.testing.assert_array_equal(new["h1"], new[phase][1])
+    s = new
+
+
+def test_tprnn_reads_velocity_and_one_step_stale_context():
+  m = TPRNN(H36M_54, num_cond=6, hidden=16)
+  p, x = _params(m, t=6)
+  carry = m.apply({"params": p}, x, method=m.init_carry)
+  np.testing.assert_allclose(carry["u"], x[:, -1] - x[:, -2], atol=1e-6)   # u_t = x_t - x_{t-1}
+  assert int(carry["t"]) == 5
+  pred, new, _ = m.apply({"params": p}, carry, method=m.step)
+  head = m.apply({"params": p}, carry["u"], carry["h0"], carry["h1"], method=m._head)
+  np.testing.assert_allclose(pred, x[:, -1] + head, atol=1e-6)             # stale h_{t-1}
+  assert not np.allclose(new["h0"], carry["h0"])                            # update consumed u_t
+  fed = m.apply({"params": p}, new, pred, method=m.feed)
+  np.testing.assert_allclose(fed["u"], pred - x[:, -1], atol=1e-6)          # own prediction fed back
+  assert TPRNN.loss == "mse" and Seq2Seq.loss == "mse"
