@@ -68,3 +68,25 @@ def get_base_config() -> ml_collections.ConfigDict:
   e.batch_size = 512
   e.wrap_euler = False            # True: angle differences modulo 2 pi (BVH sets; not Martinez)
   return c
+
+
+def shrink_to_cpu(c: ml_collections.ConfigDict) -> None:
+  """The CPU-sized variant shared by the dataset configs: LSTM 256, K = 5, clipping 1."""
+  c.model.lstm_hidden = 256
+  c.model.rnn_hidden = 256
+  c.train.unroll = 5
+  c.train.grad_clip = 1.0
+
+
+def shrink_to_smoke(c: ml_collections.ConfigDict) -> None:
+  """The `smoke` variant: a tiny model and a few steps, so train + evaluate takes seconds."""
+  c.model.lstm_hidden = 16
+  c.model.rnn_hidden = 16
+  c.model.pred_hidden = (16, 16)
+  c.model.recon_hidden = (16, 16)
+  c.train.batch_size = 8
+  c.train.unroll = 2
+  c.train.num_steps = 4
+  c.train.steps_per_epoch = 2
+  c.train.log_every = 2
+  c.train.checkpoint_every = 2

@@ -18,7 +18,7 @@ Evaluation writes DIR/eval/srnn8.{json,md}; add 256 windows per action with
 9, 11; to hold S11 out for validation: `--config.data.train_subjects="(1,6,7,8,9)"
 --config.data.val_subjects="(11,)"`.
 """
-from configs.base import get_base_config
+from configs.base import get_base_config, shrink_to_cpu, shrink_to_smoke
 
 
 def get_config(arg: str | None = None):
@@ -45,24 +45,12 @@ def get_config(arg: str | None = None):
   c.train.checkpoint_every = 1000
 
   if arg == "cpu":
-    c.model.lstm_hidden = 256
-    c.model.rnn_hidden = 256
-    c.train.unroll = 5
-    c.train.grad_clip = 1.0
+    shrink_to_cpu(c)
     c.train.steps_per_epoch = 200
     c.train.num_steps = 8000
   elif arg == "smoke":
+    shrink_to_smoke(c)
     c.data.actions = ("walking", "eating")
-    c.model.lstm_hidden = 16
-    c.model.rnn_hidden = 16
-    c.model.pred_hidden = (16, 16)
-    c.model.recon_hidden = (16, 16)
-    c.train.batch_size = 8
-    c.train.unroll = 2
-    c.train.num_steps = 4
-    c.train.steps_per_epoch = 2
-    c.train.log_every = 2
-    c.train.checkpoint_every = 2
   elif arg:
     raise ValueError(f"configs/h36m.py: unknown config argument {arg!r}; expected 'cpu', 'smoke' or nothing")
   return c

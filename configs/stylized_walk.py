@@ -15,7 +15,7 @@ Export predictions as BVH: python -m experiments.export_bvh --config=... --workd
 Xia et al. 2015 files: --config.data.naming=xia; any other naming:
 --config.data.naming='(?P<style>[a-z]+)-(?P<content>[a-z]+)-\\d+\\.bvh'.
 """
-from configs.base import get_base_config
+from configs.base import get_base_config, shrink_to_cpu, shrink_to_smoke
 
 
 def get_config(arg: str | None = None):
@@ -42,22 +42,10 @@ def get_config(arg: str | None = None):
   c.train.checkpoint_every = 1000
 
   if arg == "cpu":
-    c.model.lstm_hidden = 256
-    c.model.rnn_hidden = 256
-    c.train.unroll = 5
-    c.train.grad_clip = 1.0
+    shrink_to_cpu(c)
     c.train.num_steps = 3000
   elif arg == "smoke":
-    c.model.lstm_hidden = 16
-    c.model.rnn_hidden = 16
-    c.model.pred_hidden = (16, 16)
-    c.model.recon_hidden = (16, 16)
-    c.train.batch_size = 8
-    c.train.unroll = 2
-    c.train.num_steps = 4
-    c.train.steps_per_epoch = 2
-    c.train.log_every = 2
-    c.train.checkpoint_every = 2
+    shrink_to_smoke(c)
     c.eval.windows_per_style = (4,)
   elif arg:
     raise ValueError(f"configs/stylized_walk.py: unknown config argument {arg!r}; expected 'cpu', 'smoke' or nothing")

@@ -12,7 +12,7 @@ Re-evaluate the latest checkpoint:
 
   python -m experiments.evaluate --config=configs/synthetic.py --workdir=/tmp/stylepred_synth
 """
-from configs.base import get_base_config
+from configs.base import get_base_config, shrink_to_cpu, shrink_to_smoke
 
 
 def get_config(arg: str | None = None):
@@ -26,32 +26,24 @@ def get_config(arg: str | None = None):
   c.data.split_seed = 0
   c.data.styles = ()              # () = all built-in styles
 
-  # CPU-sized model (the paper's is lstm_hidden=1024; see configs/base.py).
-  c.model.lstm_hidden = 256
-  c.model.rnn_hidden = 256        # seq2seq / TP-RNN baselines, CPU-sized
+  # CPU-sized model (the paper's is lstm_hidden=1024; see configs/base.py):
+  # LSTM 256, K = 5 (cost is linear in K: 10 halves the steps/s), clipping 1.
+  shrink_to_cpu(c)
   c.train.batch_size = 32
-  c.train.unroll = 5               # K; cost is linear in K (10 halves the steps/s)
   c.train.num_steps = 2000
   c.train.steps_per_epoch = 100   # "epoch" for the lr / teacher-forcing schedules
-  c.train.grad_clip = 1.0
   c.train.log_every = 100
   c.train.checkpoint_every = 500
 
   if arg == "smoke":
+    shrink_to_smoke(c)
     c.data.clips_per_style = 3
     c.data.min_frames = 60
     c.data.max_frames = 80
-    c.model.lstm_hidden = 16
-    c.model.rnn_hidden = 16
-    c.model.pred_hidden = (16, 16)
-    c.model.recon_hidden = (16, 16)
     c.model.latent_dim = 8
     c.model.num_components = 2
-    c.train.batch_size = 8
     c.train.unroll = 3
     c.train.num_steps = 6
-    c.train.steps_per_epoch = 2
-    c.train.log_every = 2
     c.train.checkpoint_every = 3
     c.eval.windows_per_label = 4
   elif arg:

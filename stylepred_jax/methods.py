@@ -29,6 +29,12 @@ METHODS: dict[str, dict[str, Any]] = {
                 "train.learning_rate": 0.005, **_RNN_SCHEDULE},
     "tprnn": {"model.name": "tprnn", "model.num_cond": "eval.past",
               "train.learning_rate": 0.01, **_RNN_SCHEDULE},
+    # Same architectures with Adam 1e-3: for short CPU budgets, where plain SGD
+    # at 0.005 (a 100k-step schedule) has barely started to move.
+    "seq2seq_adam": {"model.name": "seq2seq", "model.num_cond": "eval.past", **_RNN_SCHEDULE,
+                     "train.optimizer": "adam", "train.learning_rate": 1e-3},
+    "tprnn_adam": {"model.name": "tprnn", "model.num_cond": "eval.past", **_RNN_SCHEDULE,
+                   "train.optimizer": "adam", "train.learning_rate": 1e-3},
     "zero_velocity": {"model.name": "zero_velocity"},
     "constant_velocity": {"model.name": "constant_velocity"},
 }

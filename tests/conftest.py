@@ -20,19 +20,24 @@ def smoke():
   return smoke_config()
 
 
-@pytest.fixture(scope="session")
-def h36m_root(tmp_path_factory):
-  """The shared Human3.6M archives unpacked once per session (skip when absent)."""
+def _unpack(tmp_path_factory, sub: str, pattern: str):
+  """Unpack the shared archives `SHARED_DATA/sub/pattern` once per session (skip when absent)."""
   import tarfile
-  src = SHARED_DATA / "h36m"
-  archives = sorted(src.glob("h36m-S*.tar.xz"))
+  src = SHARED_DATA / sub
+  archives = sorted(src.glob(pattern))
   if not archives:
-    pytest.skip(f"Human3.6M archives not found under {src} (set STYLEPRED_SHARED_DATA)")
-  root = tmp_path_factory.mktemp("h36m")
+    pytest.skip(f"{pattern} not found under {src} (set STYLEPRED_SHARED_DATA)")
+  root = tmp_path_factory.mktemp(sub)
   for a in archives:
     with tarfile.open(a) as t:
       t.extractall(root, filter="data")
   return root
+
+
+@pytest.fixture(scope="session")
+def h36m_root(tmp_path_factory):
+  """The shared Human3.6M archives (S1, S5, ... folders)."""
+  return _unpack(tmp_path_factory, "h36m", "h36m-S*.tar.xz")
 
 
 @pytest.fixture(scope="session")
@@ -42,14 +47,5 @@ def h36m_cache(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def stylized_root(tmp_path_factory):
-  """The shared Bandai stylized walking archives unpacked once per session (skip when absent)."""
-  import tarfile
-  src = SHARED_DATA / "stylized"
-  archives = sorted(src.glob("bandai*-walk.tar.xz"))
-  if not archives:
-    pytest.skip(f"stylized BVH archives not found under {src} (set STYLEPRED_SHARED_DATA)")
-  root = tmp_path_factory.mktemp("stylized")
-  for a in archives:
-    with tarfile.open(a) as t:
-      t.extractall(root, filter="data")
-  return root
+  """The shared Bandai stylized walking archives (bandai1-walk/, bandai2-walk/)."""
+  return _unpack(tmp_path_factory, "stylized", "bandai*-walk.tar.xz")
