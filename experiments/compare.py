@@ -50,7 +50,8 @@ def compare(config, workdir: str, methods: list[str]) -> dict:
     for proto, rows in method_tables(res, key).items():
       tables.setdefault(proto, {})[name] = rows
     horizons = _horizons(res)
-  out = {"dataset": config.data.name, "horizons_ms": horizons, "methods": methods, "tables": tables}
+  out = {"dataset": config.data.name, "horizons_ms": horizons, "methods": methods, "tables": tables,
+         "default_num_cond": int(config.model.num_cond)}
   with open(os.path.join(workdir, "compare.json"), "w") as f:
     json.dump(out, f, indent=1)
   with open(os.path.join(workdir, "compare.md"), "w") as f:
@@ -108,11 +109,14 @@ def _plots(out: dict, workdir: str) -> None:
   fig.tight_layout()
   fig.savefig(os.path.join(workdir, "compare.png"), dpi=120)
   plt.close(fig)
-  ns = sorted(int(n[len("stylepred_n"):]) for n in by_method if n.startswith("stylepred_n"))
+  sweep = {int(n[len("stylepred_n"):]): n for n in by_method if n.startswith("stylepred_n")}
+  if sweep and "stylepred" in by_method:
+    sweep.setdefault(out.get("default_num_cond", 5), "stylepred")
+  ns = sorted(sweep)
   if ns:
     fig, ax = plt.subplots(figsize=(6, 4))
     for i, h in enumerate(hms):
-      vals = [(by_method[f"stylepred_n{n}"].get("average") or _mean_rows(by_method[f"stylepred_n{n}"]))["mean"][i]
+      vals = [(by_method[sweep[n]].get("average") or _mean_rows(by_method[sweep[n]]))["mean"][i]
               for n in ns]
       ax.plot(ns, vals, marker="o", label=f"{h} ms")
     ax.set_xlabel("N (conditioning frames)")
