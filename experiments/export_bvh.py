@@ -29,7 +29,7 @@ flags.mark_flags_as_required(["config", "workdir"])
 
 def export(config, workdir: str, out: str, per_style: int) -> list[str]:
   exp = setup(config)
-  skeleton = getattr(exp.dataset, "skeleton", None)
+  skeleton = exp.dataset.skeleton
   if skeleton is None:
     raise ValueError(f"config.data.name={config.data.name!r}: export needs a BVH dataset (stylized)")
   params = restore_params(exp, workdir)

@@ -97,17 +97,14 @@ def rotmat_to_quat(m: Array) -> Array:
   return xp.where(q[..., :1] < 0, -q, q)
 
 
-def quat_to_expmap(q: Array, canonical: bool = True) -> Array:
-  """Unit quaternions (..., 4) -> rotation vectors (..., 3).
+def quat_to_expmap(q: Array) -> Array:
+  """Unit quaternions (..., 4) -> rotation vectors (..., 3), angle in [0, pi].
 
-  `canonical=True` maps q and -q to the same vector (angle in [0, pi]);
-  `canonical=False` keeps the quaternion's sign (angle in [0, 2 pi)), so a
-  sign-continuous quaternion track gives a continuous exp-map track.
+  q and -q give the same vector; for continuous tracks use `unwrap_expmap`.
   """
   xp = _ns(q)
   q = xp.asarray(q)
-  if canonical:
-    q = xp.where(q[..., :1] < 0, -q, q)
+  q = xp.where(q[..., :1] < 0, -q, q)
   w, v = q[..., 0], q[..., 1:]
   n2 = xp.sum(v * v, axis=-1)
   small = n2 < _SMALL**2

@@ -208,7 +208,5 @@ def build(cfg) -> MotionDataset:
     clips[split] = [with_root_velocity(seqs[k]) for k in keys]
     labels[split] = [actions.index(k[1]) for k in keys]
     names[split] = [f"S{k[0]}/{k[1]}_{k[2]}" for k in keys]
-  ds = MotionDataset(name="h36m", layout=layout(), fps=FPS, label_names=actions,
-                     clips=clips, labels=labels, names=names)
-  ds.missing_files = missing_all  # type: ignore[attr-defined]
-  return ds
+  return MotionDataset(name="h36m", layout=layout(), fps=FPS, label_names=actions,
+                       clips=clips, labels=labels, names=names, missing_files=missing_all)

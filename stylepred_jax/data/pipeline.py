@@ -30,7 +30,8 @@ class MotionDataset:
 
   `clips[split]` is a list of (T_i, D) float32 arrays in `layout` order,
   `labels[split]` the style (or action) index of each clip, `names[split]`
-  a human-readable id per clip.
+  a human-readable id per clip; `missing_files` lists expected files that
+  were not found; `skeleton` is the BVH template of BVH-based datasets.
   """
   name: str
   layout: FrameLayout
@@ -39,6 +40,8 @@ class MotionDataset:
   clips: dict[str, list[np.ndarray]]
   labels: dict[str, list[int]]
   names: dict[str, list[str]]
+  missing_files: list[str] = dataclasses.field(default_factory=list)
+  skeleton: object = None
 
 
 def split_by_clip(labels: Sequence[int], seed: int, ratios=(5, 1, 1)) -> dict[str, list[int]]:

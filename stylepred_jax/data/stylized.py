@@ -115,16 +115,6 @@ def _interp_linear(x: np.ndarray, u: np.ndarray) -> np.ndarray:
   return x[i0] * (1 - t) + x[i1] * t
 
 
-def _sign_continuous(q: np.ndarray) -> np.ndarray:
-  """Flip quaternions along axis 0 so consecutive ones have a non-negative dot product."""
-  q = q.copy()
-  q[0] = np.where(q[0, ..., :1] < 0, -q[0], q[0])
-  for t in range(1, len(q)):
-    flip = np.sum(q[t] * q[t - 1], axis=-1, keepdims=True) < 0
-    q[t] = np.where(flip, -q[t], q[t])
-  return q
-
-
 def _resample_quats(q: np.ndarray, u: np.ndarray) -> np.ndarray:
   """(F, J, 4) -> (T, J, 4) by slerp at fractional source indices u."""
   i0 = np.clip(np.floor(u).astype(int), 0, len(q) - 1)
@@ -148,7 +138,7 @@ def to_frames(motion: bvh.BVHMotion, fps: float = 25.0, joints: Sequence[int] | 
   world = _world_rotmats(motion, local)
   pos = bvh.forward_kinematics(motion)[:, root]
   rots = np.concatenate([world[:, root:root + 1], local[:, joints]], axis=1)  # (F, 1 + J, 3, 3)
-  quats = _sign_continuous(rotations.rotmat_to_quat(rots))
+  quats = rotations.rotmat_to_quat(rots)   # slerp below takes the short arc
   u = _resample_times(motion.num_frames, motion.frame_time, fps)
   pos = _interp_linear(pos, u)
   quats = _resample_quats(quats, u)
@@ -267,10 +257,9 @@ def build(cfg) -> MotionDataset:
   keep = [i for i, (_, s) in enumerate(clips) if s in styles]
   labels = [styles.index(clips[i][1]) for i in keep]
   split = split_by_clip(labels, seed=int(cfg.get("split_seed", 0)))
-  ds = MotionDataset(
+  return MotionDataset(
       name="stylized", layout=layout, fps=fps, label_names=styles,
       clips={k: [frames[keep[i]] for i in v] for k, v in split.items()},
       labels={k: [labels[i] for i in v] for k, v in split.items()},
-      names={k: [clips[keep[i]][0].name for i in v] for k, v in split.items()})
-  ds.skeleton = ref  # type: ignore[attr-defined]
-  return ds
+      names={k: [clips[keep[i]][0].name for i in v] for k, v in split.items()},
+      skeleton=ref)
