@@ -16,6 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from stylepred_jax import rotations
+from stylepred_jax.data.textparse import is_number
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -150,19 +151,11 @@ def _floats(lines: _Lines, lineno: int, toks: Sequence[str], n: int, what: str) 
   try:
     vals = np.array([float(t) for t in toks])
   except ValueError:
-    bad = next(t for t in toks if not _is_number(t))
+    bad = next(t for t in toks if not is_number(t))
     raise lines.err(lineno, f"non-numeric value {bad!r} in {what}") from None
   if not np.all(np.isfinite(vals)):
     raise lines.err(lineno, f"NaN or Inf in {what}")
   return vals
-
-
-def _is_number(t: str) -> bool:
-  try:
-    float(t)
-    return True
-  except ValueError:
-    return False
 
 
 def _parse_joint(lines: _Lines, name: str, parent: int, m: dict) -> None:

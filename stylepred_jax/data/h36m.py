@@ -17,6 +17,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from stylepred_jax.data import register
+from stylepred_jax.data.textparse import is_number
 from stylepred_jax.data.pipeline import MotionDataset, root_velocity
 from stylepred_jax.layout import FrameLayout
 
@@ -51,7 +52,7 @@ def parse_text(path: str | os.PathLike) -> np.ndarray:
       try:
         rows.append([float(v) for v in vals])
       except ValueError:
-        bad = next(v for v in vals if not _is_float(v))
+        bad = next(v for v in vals if not is_number(v))
         raise H36MFileError(f"{path}, line {lineno}: non-numeric value {bad!r}") from None
   if not rows:
     raise H36MFileError(f"{path}: no frames")
@@ -60,14 +61,6 @@ def parse_text(path: str | os.PathLike) -> np.ndarray:
     lineno = int(np.flatnonzero(~np.isfinite(arr).all(1))[0]) + 1
     raise H36MFileError(f"{path}, frame {lineno}: NaN or Inf value")
   return arr
-
-
-def _is_float(v: str) -> bool:
-  try:
-    float(v)
-    return True
-  except ValueError:
-    return False
 
 
 def default_cache_dir() -> str:
