@@ -14,6 +14,7 @@ def get_base_config() -> ml_collections.ConfigDict:
   c.data = ml_collections.ConfigDict()
   c.data.name = "synthetic"
   c.data.min_std = 1e-4           # dims with train std below this are dropped (SPEC s.3)
+  c.data.label_one_hot = False    # append the action/style one-hot to every frame (Martinez "sup.")
   c.data.layout = ml_collections.ConfigDict()
   c.data.layout.dim = config_dict.placeholder(int)         # optional check against the data
   c.data.layout.num_joints = config_dict.placeholder(int)

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from stylepred_jax import metrics
-from stylepred_jax.data.pipeline import MotionDataset, Normalizer, sample_windows
+from stylepred_jax.data.pipeline import MotionDataset, Normalizer, append_one_hot, sample_windows
 from stylepred_jax.layout import FrameLayout
 
 
@@ -139,7 +139,10 @@ def evaluate_h36m(methods: Mapping[str, tuple[Callable, object]], dataset: Motio
     except h36m.H36MFileError as e:
       missing.append({"action": a, "reason": str(e)})
       continue
-    wins.append(np.stack([h36m.with_root_velocity(x) for x in w]))
+    w = np.stack([h36m.with_root_velocity(x) for x in w])
+    if dataset.label_one_hot:
+      w = append_one_hot(w, dataset.label_names.index(a), len(dataset.label_names))
+    wins.append(w)
     ok.append(a)
   frames = metrics.horizon_frames(h36m.FPS)
   out = {"protocol": f"srnn{num}", "horizons_ms": list(metrics.HORIZONS_MS),

@@ -27,6 +27,8 @@ METHODS: dict[str, dict[str, Any]] = {
     **{f"stylepred_n{n}": {"model.num_cond": n} for n in range(2, 7)},
     "seq2seq": {"model.name": "seq2seq", "model.num_cond": "eval.past",
                 "train.learning_rate": 0.005, **_RNN_SCHEDULE},
+    "seq2seq_sup": {"model.name": "seq2seq", "model.num_cond": "eval.past", "data.label_one_hot": True,
+                    "train.learning_rate": 0.005, **_RNN_SCHEDULE},
     "tprnn": {"model.name": "tprnn", "model.num_cond": "eval.past",
               "train.learning_rate": 0.01, **_RNN_SCHEDULE},
     # Same architectures with Adam 1e-3: for short CPU budgets, where plain SGD

@@ -23,7 +23,7 @@ from stylepred_jax import evaluation
 from stylepred_jax.checkpoint import Checkpointer
 from stylepred_jax.config_check import validate
 from stylepred_jax.data import build_dataset
-from stylepred_jax.data.pipeline import MotionDataset, Normalizer, WindowSampler
+from stylepred_jax.data.pipeline import MotionDataset, Normalizer, WindowSampler, with_label_one_hot
 from stylepred_jax.layout import FrameLayout, check_layout_matches
 from stylepred_jax.models import build_model, is_trainable
 from stylepred_jax.models.baselines import ZeroVelocity
@@ -45,6 +45,8 @@ def setup(config) -> Experiment:
   validate(config)
   dataset = build_dataset(config.data)
   check_layout_matches(config.data.layout, dataset.layout, config.data.name)
+  if config.data.get("label_one_hot", False):
+    dataset = with_label_one_hot(dataset)
   norm = Normalizer.fit(dataset.clips["train"], float(config.data.min_std))
   layout = norm.reduced_layout(dataset.layout)
   model = build_model(config.model, layout)

@@ -2,19 +2,20 @@
 import json
 import os
 
+import numpy as np
 import pytest
 
 from stylepred_jax import trainer
 from stylepred_jax.methods import METHODS, method_config
 
-NAMES = ["stylepred", "stylepred_wo_se", "stylepred_fc_gauss", "stylepred_n2", "seq2seq", "tprnn",
+NAMES = ["stylepred", "stylepred_wo_se", "stylepred_fc_gauss", "stylepred_n2", "seq2seq", "seq2seq_sup", "tprnn",
          "zero_velocity", "constant_velocity"]
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_each_method_trains_and_evaluates(smoke, tmp_path, name):
   extra = {"train.num_steps": 2}
-  if name in ("seq2seq", "tprnn"):
+  if name in ("seq2seq", "seq2seq_sup", "tprnn"):
     extra.update({"train.unroll": 2, "train.batch_size": 4})
   c = method_config(smoke, name, extra)
   res = trainer.train_and_evaluate(c, str(tmp_path))
@@ -44,3 +45,14 @@ def test_compare_writes_combined_table(smoke, tmp_path):
   assert "| **average** | stylepred_n2 |" in md and "| neutral | zero_velocity |" in md
   saved = json.load(open(tmp_path / "compare.json"))
   assert set(saved["tables"]["test"]) == {"stylepred", "stylepred_n2", "zero_velocity"}
+
+
+def test_label_one_hot_is_appended_and_predicted_not_scored(smoke):
+  smoke.data.label_one_hot = True
+  exp = trainer.setup(smoke)
+  n = len(exp.dataset.label_names)
+  clip = exp.dataset.clips["train"][0]
+  assert clip.shape[1] == 51 + n and exp.dataset.layout.dim == 51 + n
+  np.testing.assert_array_equal(clip[:, 51:].sum(1), 1.0)
+  assert exp.dataset.layout.rot_columns == trainer.setup(method_config(smoke, "stylepred",
+      {"data.label_one_hot": False})).dataset.layout.rot_columns

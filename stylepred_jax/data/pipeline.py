@@ -42,6 +42,28 @@ class MotionDataset:
   names: dict[str, list[str]]
   missing_files: list[str] = dataclasses.field(default_factory=list)
   skeleton: object = None
+  label_one_hot: bool = False
+
+
+def with_label_one_hot(ds: MotionDataset) -> MotionDataset:
+  """Append each clip's label as a one-hot to every frame (Martinez's "sup." input).
+
+  The extra columns belong to no layout field, so they are predicted (with
+  the model's residual, as in Martinez et al.) but never scored.
+  """
+  n = len(ds.label_names)
+  eye = np.eye(n, dtype=np.float32)
+  clips = {k: [np.concatenate([c, np.repeat(eye[l][None], len(c), 0)], 1)
+               for c, l in zip(v, ds.labels[k])] for k, v in ds.clips.items()}
+  layout = dataclasses.replace(ds.layout, dim=ds.layout.dim + n)
+  return dataclasses.replace(ds, clips=clips, layout=layout, label_one_hot=True)
+
+
+def append_one_hot(windows: np.ndarray, label: int, num_labels: int) -> np.ndarray:
+  """(S, T, D) -> (S, T, D + num_labels) with `label`'s one-hot on every frame."""
+  oh = np.zeros(windows.shape[:-1] + (num_labels,), windows.dtype)
+  oh[..., label] = 1.0
+  return np.concatenate([windows, oh], -1)
 
 
 def split_by_clip(labels: Sequence[int], seed: int, ratios=(5, 1, 1)) -> dict[str, list[int]]:
