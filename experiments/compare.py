@@ -98,12 +98,15 @@ def _plots(out: dict, workdir: str) -> None:
   by_method = out["tables"][proto]
   fig, ax = plt.subplots(figsize=(6, 4))
   for name, rows in by_method.items():
+    if name.startswith("stylepred_n"):
+      continue                                            # the N sweep has its own plot
     m = rows.get("average") or _mean_rows(rows)
     ax.plot(hms, m["mean"], marker="o", label=name)
     if "ci95" in m:
       ax.fill_between(hms, [c[0] for c in m["ci95"]], [c[1] for c in m["ci95"]], alpha=0.15)
   ax.set_xlabel("horizon (ms)")
-  ax.set_ylabel("Euler-angle error")
+  ax.set_ylabel("Euler-angle error (log scale)")
+  ax.set_yscale("log")
   ax.set_title(f"{out['dataset']} ({proto}), mean and 95% CI")
   ax.legend(fontsize=8)
   fig.tight_layout()
