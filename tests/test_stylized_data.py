@@ -66,3 +66,31 @@ def test_stylized_dataset_split_by_clip(stylized_root, tmp_path):
     n = [sum(e["label"] == s for e in saved[k]) for k in ("train", "val", "test")]
     assert min(n) >= 1 and n[0] >= 3 * n[2]
   assert ds.layout.dim == 6 + 3 * ds.layout.num_joints and ds.clips["train"][0].shape[1] == ds.layout.dim
+
+
+def test_train_evaluate_and_export_bvh(stylized_root, tmp_path):
+  """Smoke run on the real set: styles.{json,md} written; exported ground truth re-reads to the same frames."""
+  from configs import stylized_walk
+  from experiments.export_bvh import export
+  from stylepred_jax import trainer
+  from stylepred_jax.data.pipeline import sample_windows
+  c = stylized_walk.get_config("smoke")
+  c.data.root = str(stylized_root / "bandai2-walk" / "data")
+  trainer.train_and_evaluate(c, str(tmp_path))
+  saved = json.load(open(tmp_path / "eval" / "styles.json"))
+  assert set(saved["protocols"]) == {"styles4"} and saved["horizons_ms"] == [80, 160, 320, 400, 560, 1000]
+  avg = saved["protocols"]["styles4"]["methods"]
+  assert avg["stylepred"]["n"] == avg["zero_velocity"]["n"] == 7 * 4
+  assert "| **average** | zero_velocity |" in (tmp_path / "eval" / "styles.md").read_text()
+  paths = export(c, str(tmp_path), str(tmp_path / "export"), per_style=1)
+  assert len(paths) == 14 and all(p.endswith(("_pred.bvh", "_gt.bvh")) for p in paths)
+  exp = trainer.setup(c)
+  wins, _ = sample_windows(exp.dataset.clips["test"], exp.dataset.labels["test"], 50, 1, int(c.eval.seed))
+  gt = bvh.read(paths[1])
+  assert gt.num_frames == 50 and gt.frame_time == pytest.approx(1 / 25)
+  frames, layout = stylized.to_frames(gt, fps=25.0, joints=[gt.joint_names.index(n) for n in exp.dataset.layout.joint_names[1:]])
+  # Same rotations (the exp-maps may differ by 2 pi: unwrapping starts at another frame).
+  from stylepred_jax.rotations import expmap_to_rotmat
+  rot = lambda f: expmap_to_rotmat(np.asarray(f[:, 6:], np.float64).reshape(len(f), -1, 3))
+  np.testing.assert_allclose(rot(frames), rot(wins[0]), atol=1e-4)
+  np.testing.assert_allclose(frames[:, :3], wins[0][:, :3], atol=1e-3)      # root position (cm)
