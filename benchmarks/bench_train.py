@@ -20,7 +20,6 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from configs.base import get_base_config
 from stylepred_jax.layout import paper_layout

@@ -10,7 +10,6 @@ import os
 from typing import Any
 
 import jax
-import numpy as np
 import orbax.checkpoint as ocp
 
 
@@ -30,8 +29,8 @@ class Checkpointer:
     return list(self._mngr.all_steps())
 
   def save(self, step: int, state: Any, rng: jax.Array, meta: dict) -> None:
-    tree = {"params": state.params, "opt_state": state.opt_state, "step": state.step,
-            "rng": jax.random.key_data(rng) if jax.dtypes.issubdtype(rng.dtype, jax.dtypes.prng_key) else rng}
+    # `rng` is a raw uint32 key (jax.random.PRNGKey), stored as an array.
+    tree = {"params": state.params, "opt_state": state.opt_state, "step": state.step, "rng": rng}
     self._mngr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(tree),
                                                   meta=ocp.args.JsonSave(meta)))
     self._mngr.wait_until_finished()

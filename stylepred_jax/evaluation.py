@@ -5,7 +5,6 @@ import json
 import os
 from typing import Callable, Mapping
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 

@@ -40,7 +40,7 @@ def test_method_overrides(smoke):
 def test_compare_writes_combined_table(smoke, tmp_path):
   from experiments.compare import compare
   smoke.train.num_steps = 2
-  out = compare(smoke, str(tmp_path), ["stylepred", "stylepred_n2", "zero_velocity"])
+  compare(smoke, str(tmp_path), ["stylepred", "stylepred_n2", "zero_velocity"])
   md = (tmp_path / "compare.md").read_text()
   assert "| **average** | stylepred_n2 |" in md and "| neutral | zero_velocity |" in md
   saved = json.load(open(tmp_path / "compare.json"))

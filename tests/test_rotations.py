@@ -87,7 +87,6 @@ def test_euler_orders_match_scipy_intrinsic(order):
 
 def test_slerp_matches_scipy():
   from scipy.spatial.transform import Slerp
-  rng = np.random.default_rng(2)
   a, b = R.random(random_state=3), R.random(random_state=4)
   ts = np.linspace(0, 1, 11)
   ref = Slerp([0, 1], R.concatenate([a, b]))(ts).as_matrix()

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from stylepred_jax import trainer
-from stylepred_jax.config_check import ConfigError
 from stylepred_jax.train import create_train_state, make_optimizer, make_train_step, teacher_probability
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from stylepred_jax.data.pipeline import MotionDataset, split_by_clip
+from stylepred_jax.data.pipeline import MotionDataset
 
 _BUILDERS: dict[str, Callable] = {}
 

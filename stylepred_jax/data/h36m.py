@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import os
 import pathlib
-from typing import Iterable, Sequence
+from typing import Iterable
 
 import numpy as np
 

@@ -12,7 +12,6 @@ exp-maps are kept continuous across frames (`rotations.unwrap_expmap`: no
 """
 from __future__ import annotations
 
-import json
 import os
 import pathlib
 import re
