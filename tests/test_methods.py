@@ -38,7 +38,7 @@ def test_method_overrides(smoke):
 
 
 def test_compare_writes_combined_table(smoke, tmp_path):
-  from experiments.compare import compare
+  from stylepred_jax.compare import compare
   smoke.train.num_steps = 2
   compare(smoke, str(tmp_path), ["stylepred", "stylepred_n2", "zero_velocity"])
   md = (tmp_path / "compare.md").read_text()
