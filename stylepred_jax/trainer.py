@@ -133,11 +133,11 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None):
 def restore_params(exp: Experiment, workdir: str):
   """Params of the latest checkpoint in `workdir` (for evaluation)."""
   c = exp.config
-  sampler = make_sampler(exp)
-  spe, _ = schedule_lengths(c, sampler)
   example = jnp.zeros((1, exp.model.num_cond, exp.layout.dim), jnp.float32)
+  # Only the optimiser state's structure matters for the restore target, and it
+  # does not depend on the schedule length: no need to build the train sampler.
   state = create_train_state(exp.model, jax.random.PRNGKey(0), example,
-                             make_optimizer(c.train, spe))
+                             make_optimizer(c.train, steps_per_epoch=1))
   ckpt = Checkpointer(workdir, int(c.train.max_to_keep))
   if ckpt.latest_step() is None:
     raise FileNotFoundError(f"no checkpoint under {ckpt.directory}; run experiments.train first")
