@@ -15,13 +15,13 @@ import time
 
 import jax
 
-from configs import h36m as h36m_config
-from stylepred_jax import evaluation
+from stylepred_jax.configs import h36m as h36m_config
+from stylepred_jax.evaluation import evaluate_sets, get_protocol
 from stylepred_jax.data import h36m
 from stylepred_jax.models.baselines import ZeroVelocity
 from stylepred_jax.rollout import make_predict_fn
-from stylepred_jax.trainer import setup
-from stylepred_jax.train import create_train_state, make_optimizer
+from stylepred_jax.experiment import setup
+from stylepred_jax.train_step import RunLength, create_train_state, make_optimizer
 
 
 def main():
@@ -50,15 +50,17 @@ def main():
     exp = setup(c)
     state = create_train_state(exp.model, jax.random.PRNGKey(0),
                                jax.numpy.zeros((1, exp.model.num_cond, exp.layout.dim)),
-                               make_optimizer(c.train, 1000))
+                               make_optimizer(c.train, RunLength(1, 1)))
     methods = {"stylepred": (make_predict_fn(exp.model), state.params),
                "zero_velocity": (make_predict_fn(ZeroVelocity(exp.layout)), {})}
+    c.eval.srnn_windows = (args.num,)
+    sets = get_protocol("srnn")(exp.dataset, c, "test")
     times = []
     for _ in range(3):
       t = time.perf_counter()
-      res = evaluation.evaluate_h36m(methods, exp.dataset, exp.norm, c.data, c.eval, args.num)
+      res, _ = evaluate_sets(methods, sets, exp.norm, exp.dataset.layout, int(c.eval.batch_size), 0)
       times.append(time.perf_counter() - t)
-  n_actions = len(res["methods"]["stylepred"])
+  n_actions = len(res[f"srnn{args.num}"]["labels"]) - 1
   print(f"files: {len(seqs)} loaded, {len(missing)} missing")
   print(f"load : cold text parse {cold:.1f} s, parse + cache write {first:.1f} s, cached {cached:.2f} s")
   print(f"eval : srnn{args.num}, {n_actions} actions x {args.num} windows, paper-size model "

@@ -1,63 +1,107 @@
-"""Speed of the paper-size model: train steps/s, rollout throughput, achieved GFLOP/s.
+"""Speed of the paper-size model against this machine's floor (docs/performance.md).
 
-  python benchmarks/bench_train.py [--steps 20] [--lstm_hidden 1024] [--unroll 10]
+  python benchmarks/bench_train.py [--steps 20] [--kernels fast|plain] [--unroll 10]
 
 Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
-81-D Xia frame (25 joints), random frames. Reports:
-  * train: steps/s at batch 32 with the K-step scheduled-sampling unroll;
-  * rollout: sequences x steps / s for a batch of 256 rolled out 25 steps;
-  * achieved GFLOP/s (analytic matmul FLOPs of the model / time; the train
-    step counts forward + backward as 3x forward),
-    next to this machine's measured matmul rate at the model's LSTM shapes
-    (batch x (1024 + in) x 4096) and at 1024^3;
-  * compiled temp memory (XLA memory analysis) and the process's peak RSS.
+81-D Xia frame (25 joints), random frames. Prints, for the train step (batch
+32, K unrolled steps, Adam) and the eval rollout (256 sequences x 25 steps):
+
+  * time, steps/s or sequence-steps/s;
+  * the floor: the matmul FLOPs the model needs, each group divided by this
+    machine's matmul rate measured *at that group's shape* in this run
+    (recurrent LSTM matmuls and their two backward shapes, the GMM layer; the
+    small rest at the best measured rate). Each window is re-encoded from a
+    zero LSTM state, so the first cell step of each LSTM has no recurrent
+    matmul: 3 recurrent matmuls per window for N = 5, not 5. Two floors: the
+    style encoder re-encoding all N frames per step (the count the project
+    first published), and encoding each new frame once (what the frame cache
+    in `StylePred.feed` does); the fraction reached is floor / time;
+  * compiled temp memory (XLA memory analysis) and the process's peak RSS;
+  * train steps/s of the CPU-sized synthetic main job (`configs/synthetic.py`).
+
+FLOPs are analytic: XLA's cost analysis counts a scan body once.
 """
 from __future__ import annotations
 
 import argparse
 import resource
+import sys
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 
-from configs.base import get_base_config
-from stylepred_jax.layout import paper_layout
-from stylepred_jax.models import build_model
-from stylepred_jax.rollout import make_predict_fn
-from stylepred_jax.train import create_train_state, make_optimizer, make_train_step
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from stylepred_jax.configs import base as base_config  # noqa: E402
+from stylepred_jax.layout import paper_layout  # noqa: E402
+from stylepred_jax.models import build_model  # noqa: E402
+from stylepred_jax.rollout import make_predict_fn  # noqa: E402
+from stylepred_jax.train_step import RunLength, create_train_state, make_optimizer, make_train_step  # noqa: E402
 
 
-def _time(fn, *args, reps: int) -> float:
-  out = fn(*args)
-  jax.block_until_ready(out)
-  t = time.perf_counter()
-  for _ in range(reps):
-    out = fn(*args)
-  jax.block_until_ready(out)
-  return (time.perf_counter() - t) / reps
+def _time(fn, *args, reps: int, rounds: int = 3) -> float:
+  """Best-of-`rounds` mean seconds per call, after a warm-up call."""
+  jax.block_until_ready(fn(*args))
+  best = float("inf")
+  for _ in range(rounds):
+    t = time.perf_counter()
+    for _ in range(reps):
+      out = fn(*args)
+    jax.block_until_ready(out)
+    best = min(best, (time.perf_counter() - t) / reps)
+  return best
 
 
-def forward_flops(m, layout, batch: int) -> float:
-  """Analytic matmul FLOPs of one model application (2 per multiply-add).
+_RATES: dict[tuple[int, int, int], float] = {}
 
-  XLA's cost analysis counts a `scan`/`while` body once, not once per trip,
-  so it cannot be used for the rollout or the unrolled train step.
+
+def matmul_seconds(m: int, k: int, n: int) -> float:
+  """Measured seconds of one (m, k) @ (k, n) float32 matmul on this machine."""
+  if (m, k, n) not in _RATES:
+    a = jax.random.normal(jax.random.PRNGKey(0), (m, k))
+    b = jax.random.normal(jax.random.PRNGKey(1), (k, n))
+    _RATES[(m, k, n)] = _time(jax.jit(jnp.dot), a, b, reps=max(3, int(2e9 // (2 * m * k * n))))
+  return _RATES[(m, k, n)]
+
+
+def groups(m, layout, batch: int, frames_encoded: int) -> dict[str, tuple[float, tuple[int, int, int]]]:
+  """Forward matmul FLOPs of one prediction step by group, with the shape that sets its rate.
+
+  `frames_encoded`: frames the style encoder encodes per step (N, or 1 with the cache).
   """
   n, j = m.num_cond, len(layout.token_joints)
-  d, q, h, hd = m.token_dim, m.qkv_dim, m.num_heads, m.qkv_dim // m.num_heads
+  d, q, h = m.token_dim, m.qkv_dim, m.num_heads
+  hd = q // h
   lh, lin, dout = m.lstm_hidden, len(layout.root_columns), layout.dim
   lat = m.num_components * m.latent_dim + m.num_components
-  f = 2 * n * (lin + lh) * 4 * lh                             # two LSTMs, N frames in all
-  f += 2 * 2 * lh * m.temporal_dim                            # F_t
-  f += 2 * n * j * (3 * d + 3 * d * q + q * d)                # tokens, QKV, W^O
-  f += 2 * 2 * n * h * j * j * hd                             # scores and weighted sum
-  f += 2 * n * j * d * lat                                    # GMM parameters
+  l1, l2 = (n + 1) // 2, n // 2
+  recurrent = (l1 - 1) + (l2 - 1)                             # zero-state first steps
+  out = {"lstm_recurrent": (2.0 * batch * recurrent * lh * 4 * lh, (batch, lh, 4 * lh)),
+         "gmm": (2.0 * batch * n * j * d * lat, (batch, n * j * d, lat))}
+  rest = 2 * n * lin * 4 * lh + 2 * 2 * lh * m.temporal_dim   # LSTM inputs, F_t
+  f = frames_encoded * j
+  rest += 2 * f * (3 * 3 * q + q * d) + 2 * 2 * f * h * j * hd   # fused QKV, W^O, scores, sum
   p1, p2 = m.pred_hidden
-  r1, r2 = m.recon_hidden
-  f += 2 * ((m.latent_dim + m.temporal_dim) * p1 + p1 * p2 + p2 * dout)
-  f += 2 * (m.latent_dim * r1 + r1 * r2 + r2 * dout)
-  return float(batch * f)
+  rest += 2 * ((m.latent_dim + m.temporal_dim) * p1 + p1 * p2 + p2 * dout)
+  out["rest"] = (float(batch * rest), (1024, 1024, 1024))
+  return out
+
+
+def floor_seconds(g, train: bool, steps: int, extra_train: float = 0.0) -> float:
+  """Floor of `steps` prediction steps; training adds the two backward matmuls of each."""
+  t = 0.0
+  for name, (flops, (mm, kk, nn)) in g.items():
+    per = flops / (2.0 * mm * kk * nn)                           # matmuls of that shape
+    if name == "rest":
+      rate = 2.0 * mm * kk * nn / matmul_seconds(mm, kk, nn)
+      t += (3 if train else 1) * flops / rate
+      continue
+    t += per * matmul_seconds(mm, kk, nn)
+    if train:                                                    # dX = dY W^T, dW = X^T dY
+      t += per * (matmul_seconds(mm, nn, kk) + matmul_seconds(kk, mm, nn))
+  return steps * t + extra_train
 
 
 def _temp_mb(jitted, *args) -> float:
@@ -65,11 +109,30 @@ def _temp_mb(jitted, *args) -> float:
   return getattr(ma, "temp_size_in_bytes", float("nan")) / 2**20
 
 
-def matmul_rate(m: int, k: int, n: int, reps: int = 20) -> float:
-  a = jax.random.normal(jax.random.PRNGKey(0), (m, k))
-  b = jax.random.normal(jax.random.PRNGKey(1), (k, n))
-  f = jax.jit(jnp.dot)
-  return 2.0 * m * k * n / _time(f, a, b, reps=reps) / 1e9
+def bench_main_job(steps: int) -> str:
+  """Train steps/s of configs/synthetic.py's model on its own data shape (no data build)."""
+  from stylepred_jax.configs import synthetic
+  from stylepred_jax.data.synthetic import synthetic_layout
+  c = synthetic.get_config()
+  layout = synthetic_layout()
+  model = build_model(c.model, layout)
+  length = model.num_cond + int(c.train.unroll)
+  st = create_train_state(model, jax.random.PRNGKey(0), jnp.zeros((1, model.num_cond, layout.dim)),
+                          make_optimizer(c.train, RunLength(2000, 150)))
+  step = make_train_step(model, c.train, RunLength(2000, 150))
+  batch = {"frames": jax.random.normal(jax.random.PRNGKey(1), (int(c.train.batch_size), length,
+                                                                layout.dim))}
+  rng = jax.random.PRNGKey(0)
+  st, mt = step(st, batch, rng)
+  jax.block_until_ready(mt)
+  t = time.perf_counter()
+  for _ in range(steps):
+    st, mt = step(st, batch, rng)
+  jax.block_until_ready(mt)
+  dt = (time.perf_counter() - t) / steps
+  return (f"main job (configs/synthetic.py: lstm {c.model.lstm_hidden}, batch {c.train.batch_size}, "
+          f"K={c.train.unroll}, {layout.dim}-D): {1 / dt:.2f} steps/s ({dt * 1e3:.1f} ms/step); "
+          f"{int(c.train.num_steps)} steps ~ {int(c.train.num_steps) * dt / 60:.1f} min")
 
 
 def main():
@@ -80,59 +143,70 @@ def main():
   ap.add_argument("--train_batch", type=int, default=32)
   ap.add_argument("--rollout_batch", type=int, default=256)
   ap.add_argument("--horizon", type=int, default=25)
+  ap.add_argument("--kernels", default="fast", choices=("fast", "plain"))
+  ap.add_argument("--no_cache", action="store_true",
+                  help="roll out as a window model (re-encode all N frames per step)")
+  ap.add_argument("--skip_main_job", action="store_true")
   args = ap.parse_args()
 
-  cfg = get_base_config()
+  cfg = base_config.get_base_config()
   cfg.model.lstm_hidden = args.lstm_hidden
+  cfg.model.kernels = args.kernels
   cfg.train.unroll = args.unroll
   layout = paper_layout([f"j{i}" for i in range(25)])
   model = build_model(cfg.model, layout)
+  if args.no_cache:
+    model = model.clone(stateful=False)
   n, k = model.num_cond, args.unroll
-  tx = make_optimizer(cfg.train, 1000)
+  tx = make_optimizer(cfg.train, RunLength(1000, 150))
   state = create_train_state(model, jax.random.PRNGKey(0), jnp.zeros((1, n, layout.dim)), tx)
   nparams = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
-  step = make_train_step(model, cfg.train, 1000)
+  step = make_train_step(model, cfg.train, RunLength(1000, 150))
   rng = jax.random.PRNGKey(0)
   batch = {"frames": jax.random.normal(rng, (args.train_batch, n + k, layout.dim))}
 
-  # Forward + backward ~ 3x the forward matmuls, for each of the K unrolled steps.
-  train_flops = 3 * k * forward_flops(model, layout, args.train_batch)
   train_mem = _temp_mb(step, state, batch, rng)
   state, m = step(state, batch, rng)
   jax.block_until_ready(m)
-  t = time.perf_counter()
-  for _ in range(args.steps):
-    state, m = step(state, batch, rng)
-  jax.block_until_ready(m)
-  dt_train = (time.perf_counter() - t) / args.steps
+  best = float("inf")
+  for _ in range(3):
+    t = time.perf_counter()
+    for _ in range(max(1, args.steps // 3)):
+      state, m = step(state, batch, rng)
+    jax.block_until_ready(m)
+    best = min(best, (time.perf_counter() - t) / max(1, args.steps // 3))
+  dt_train = best
 
   predict = make_predict_fn(model)
   seeds = jax.random.normal(rng, (args.rollout_batch, n, layout.dim))
-  roll = lambda p, s: predict(p, s, args.horizon)
-  roll_jit = jax.jit(roll)
-  roll_flops = args.horizon * forward_flops(model, layout, args.rollout_batch)
+  roll_jit = jax.jit(lambda p, s: predict(p, s, args.horizon))
   roll_mem = _temp_mb(roll_jit, state.params, seeds)
-  dt_roll = _time(roll_jit, state.params, seeds, reps=max(3, args.steps // 4))
+  dt_roll = _time(roll_jit, state.params, seeds, reps=2)
 
-  in_dim = 6
-  mm_train = matmul_rate(args.train_batch, args.lstm_hidden + in_dim, 4 * args.lstm_hidden)
-  mm_roll = matmul_rate(args.rollout_batch, args.lstm_hidden + in_dim, 4 * args.lstm_hidden)
-  mm_big = matmul_rate(1024, 1024, 1024)
+  tb, rb = args.train_batch, args.rollout_batch
+  fl_train_n = floor_seconds(groups(model, layout, tb, n), True, k)
+  fl_train_1 = floor_seconds(groups(model, layout, tb, 1), True, k)
+  fl_roll_n = floor_seconds(groups(model, layout, rb, n), False, args.horizon)
+  fl_roll_1 = floor_seconds(groups(model, layout, rb, 1), False, args.horizon)
   rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+  h = args.lstm_hidden
 
-  print(f"device: {jax.devices()[0].device_kind} x{jax.device_count()}  jax {jax.__version__}")
-  print(f"model: paper size, lstm_hidden={args.lstm_hidden}, {nparams/1e6:.2f} M params, "
-        f"frame 81-D (25 joints), N={n}")
-  print(f"train  : batch {args.train_batch}, K={k}: {1/dt_train:.2f} steps/s "
-        f"({dt_train*1e3:.1f} ms/step), {train_flops/1e9:.2f} GFLOP/step -> "
-        f"{train_flops/dt_train/1e9:.1f} GFLOP/s; compiled temp {train_mem:.0f} MiB")
-  print(f"rollout: batch {args.rollout_batch} x {args.horizon} steps: "
-        f"{args.rollout_batch*args.horizon/dt_roll:.0f} sequence-steps/s "
-        f"({dt_roll*1e3:.1f} ms), {roll_flops/1e9:.2f} GFLOP -> "
-        f"{roll_flops/dt_roll/1e9:.1f} GFLOP/s; compiled temp {roll_mem:.0f} MiB")
-  print(f"matmul : {mm_train:.1f} GFLOP/s at {args.train_batch}x{args.lstm_hidden+in_dim}x"
-        f"{4*args.lstm_hidden}, {mm_roll:.1f} at {args.rollout_batch}x{args.lstm_hidden+in_dim}x"
-        f"{4*args.lstm_hidden}, {mm_big:.1f} at 1024^3")
+  print(f"device: {jax.devices()[0].device_kind} x{jax.device_count()}  jax {jax.__version__}  "
+        f"kernels={args.kernels}{' no_cache' if args.no_cache else ''}")
+  print(f"model: paper size, lstm_hidden={h}, {nparams / 1e6:.2f} M params, frame 81-D (25 joints), N={n}")
+  print(f"train  : batch {tb}, K={k}: {1 / dt_train:.2f} steps/s ({dt_train * 1e3:.1f} ms/step); "
+        f"floor {fl_train_n * 1e3:.0f} ms (N frames encoded) / {fl_train_1 * 1e3:.0f} ms (1 frame): "
+        f"{dt_train / fl_train_n:.2f}x / {dt_train / fl_train_1:.2f}x the floor; "
+        f"compiled temp {train_mem:.0f} MiB")
+  print(f"rollout: batch {rb} x {args.horizon} steps: {dt_roll * 1e3:.0f} ms, "
+        f"{rb * args.horizon / dt_roll:.0f} sequence-steps/s; floor {fl_roll_n * 1e3:.0f} ms / "
+        f"{fl_roll_1 * 1e3:.0f} ms: {dt_roll / fl_roll_n:.2f}x / {dt_roll / fl_roll_1:.2f}x the floor; "
+        f"compiled temp {roll_mem:.0f} MiB")
+  for shape in ((tb, h, 4 * h), (tb, 4 * h, h), (h, tb, 4 * h), (rb, h, 4 * h)):
+    print(f"matmul : {shape[0]}x{shape[1]}x{shape[2]}: "
+          f"{2 * shape[0] * shape[1] * shape[2] / matmul_seconds(*shape) / 1e9:.0f} GFLOP/s")
+  if not args.skip_main_job:
+    print(bench_main_job(max(5, args.steps)))
   print(f"peak RSS: {rss:.0f} MiB")
 
 

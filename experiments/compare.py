@@ -1,36 +1,34 @@
-"""Train and evaluate several methods under one protocol; one combined table and plot.
+"""Train and evaluate several methods under one protocol: one table, paired CIs, plots.
 
   python -m experiments.compare --config=configs/stylized_walk.py:cpu \
       --config.data.root=/path/to/bandai2-walk/data --workdir=DIR \
-      --methods=stylepred,stylepred_wo_se,stylepred_fc_gauss,seq2seq,tprnn,zero_velocity
+      --methods=stylepred,stylepred_wo_se,stylepred_fc_gauss,seq2seq_sup,tprnn,zero_velocity \
+      --budget_frames=3840000
 
-Each method trains in DIR/<method> (resuming by itself) with the same config
-and step budget plus its own overrides (`stylepred_jax.methods`). Writes
-DIR/compare.json, DIR/compare.md (paper Tables 2-4 layout: per label and
-method, mean [95% CI] at each horizon) and, with matplotlib (`viz` extra),
-DIR/compare.png (error vs horizon) and DIR/nsweep.png when the methods include
-`stylepred_n2` ... `stylepred_n6` (paper Fig. 2).
+Each method trains in DIR/<method> (resuming by itself) with the config plus
+its preset (`stylepred_jax.presets`). `--budget_frames` gives every trained
+method the same number of predicted training frames (batch x K x steps).
+Writes DIR/compare.{json,md,csv} (per label and method, mean [95% cluster CI];
+paired differences A - B on the same windows) and, with matplotlib,
+DIR/compare.png and DIR/nsweep.png.
 """
-from absl import app, flags
-from ml_collections import config_flags
+from absl import flags
 
+from experiments._common import FLAGS, define_config, run_main
 from stylepred_jax.compare import compare, compare_markdown
-from stylepred_jax.log_util import setup_logging
 
-_CONFIG = config_flags.DEFINE_config_file("config", None, "ml-collections config file.",
-                                          lock_config=False)
-_WORKDIR = flags.DEFINE_string("workdir", None, "Root directory; one subfolder per method.")
-_METHODS = flags.DEFINE_list("methods", ["stylepred", "zero_velocity"], "Methods to compare.")
-flags.mark_flags_as_required(["config", "workdir"])
+_CONFIG = define_config(lock=False)
+_METHODS = flags.DEFINE_list("methods", ["stylepred", "zero_velocity"], "Methods (presets) to compare.")
+_BUDGET = flags.DEFINE_integer("budget_frames", 0, "Predicted training frames per trained method "
+                               "(0: each preset's own train.num_steps).")
+_PAIRS = flags.DEFINE_list("pairs", [], "Paired comparisons as A:B (default: every pair).")
 
 
-def main(argv):
-  if len(argv) > 1:
-    raise app.UsageError(f"unexpected arguments: {argv[1:]}")
-  setup_logging()
-  out = compare(_CONFIG.value, _WORKDIR.value, list(_METHODS.value))
+def _body():
+  pairs = [tuple(p.split(":")) for p in _PAIRS.value] or None
+  out = compare(_CONFIG.value, FLAGS.workdir, list(_METHODS.value), _BUDGET.value, pairs)
   print(compare_markdown(out))
 
 
 if __name__ == "__main__":
-  app.run(main)
+  run_main(_body)

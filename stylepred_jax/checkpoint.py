@@ -1,8 +1,9 @@
 """Checkpoints: one orbax `CheckpointManager` behind a small interface.
 
 A checkpoint holds the train state (params, optimiser state, step), the run's
-base RNG key and a JSON record of the data-iterator position; training in a
-workdir that has one resumes from the latest by itself.
+base RNG key and a JSON metadata record: the data-iterator position, the
+resolved config, the normaliser and the layouts (docs/workdir.md). Training
+in a workdir that has one resumes from the latest by itself.
 """
 from __future__ import annotations
 
@@ -12,10 +13,12 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
+from stylepred_jax.errors import ConfigError
+
 
 class Checkpointer:
-  def __init__(self, workdir: str, max_to_keep: int = 3):
-    self.directory = os.path.abspath(os.path.join(workdir, "checkpoints"))
+  def __init__(self, workdir: str, max_to_keep: int = 3, subdir: str = "checkpoints"):
+    self.directory = os.path.abspath(os.path.join(workdir, subdir))
     self._mngr = ocp.CheckpointManager(
         self.directory,
         options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True,
@@ -35,16 +38,32 @@ class Checkpointer:
                                                   meta=ocp.args.JsonSave(meta)))
     self._mngr.wait_until_finished()
 
+  def read_meta(self, step: int | None = None) -> dict:
+    """The JSON metadata of a checkpoint (latest by default), without its arrays."""
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError(f"no checkpoint in {self.directory}")
+    got = self._mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))
+    return dict(got["meta"])
+
   def restore(self, state: Any, rng: jax.Array, step: int | None = None) -> tuple[Any, jax.Array, dict]:
-    """Restore into the structure of `state` (a freshly initialised TrainState)."""
+    """Restore into the structure of `state` (a freshly initialised TrainState).
+
+    A structure or shape mismatch raises one short ConfigError naming the
+    checkpoint and the config keys that differ from its metadata.
+    """
     step = self.latest_step() if step is None else step
     if step is None:
       raise FileNotFoundError(f"no checkpoint in {self.directory}")
     target = {"params": state.params, "opt_state": state.opt_state, "step": state.step,
               "rng": rng}
     abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, target)
-    got = self._mngr.restore(step, args=ocp.args.Composite(
-        state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
+    try:
+      got = self._mngr.restore(step, args=ocp.args.Composite(
+          state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
+    except Exception as e:  # orbax raises ValueError/KeyError/TypeError with huge messages
+      raise ConfigError(f"{self.directory}/{step}: the checkpoint does not fit the model the "
+                        f"config builds ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
     tree = got["state"]
     new_state = state.replace(params=tree["params"], opt_state=tree["opt_state"], step=tree["step"])
     return new_state, tree["rng"], dict(got["meta"])

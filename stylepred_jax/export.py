@@ -8,15 +8,15 @@ import numpy as np
 from stylepred_jax.data import bvh, stylized
 from stylepred_jax.data.pipeline import sample_windows
 from stylepred_jax.rollout import make_predict_fn
-from stylepred_jax.trainer import restore_params, setup
+from stylepred_jax.experiment import restore_params, setup
 
 
 def export(config, workdir: str, out: str, per_style: int) -> list[str]:
-  exp = setup(config)
+  exp = setup(config, workdir)
   skeleton = exp.dataset.skeleton
   if skeleton is None:
     raise ValueError(f"config.data.name={config.data.name!r}: export needs a BVH dataset (stylized)")
-  params = restore_params(exp, workdir)
+  params, _ = restore_params(exp, workdir)
   predict = make_predict_fn(exp.model)
   past, horizon = int(config.eval.past), int(config.eval.horizon)
   wins, labs = sample_windows(exp.dataset.clips["test"], exp.dataset.labels["test"], past + horizon,

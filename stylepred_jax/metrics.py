@@ -63,20 +63,61 @@ def euler_error(pred: jnp.ndarray, gt: jnp.ndarray, layout: FrameLayout,
   return euler_error_from_angles(to_euler(pred, layout), to_euler(gt, layout), wrap=wrap)
 
 
-def bootstrap_ci(errors: np.ndarray, num_resamples: int = 2000, seed: int = 0,
-                 level: float = 0.95) -> np.ndarray:
-  """Percentile bootstrap over sequences of the mean: (S, H) -> (H, 2)."""
-  errors = np.asarray(errors, np.float64)
-  s = errors.shape[0]
+def cluster_bootstrap_ci(values: np.ndarray, clusters: np.ndarray, num_resamples: int = 2000,
+                         seed: int = 0, level: float = 0.95) -> np.ndarray:
+  """Percentile cluster bootstrap of the mean over windows: (S, H) values -> (H, 2).
+
+  Windows cut from one clip (or one H3.6M subsequence) are not independent.
+  Each resample draws the *clusters* with replacement and takes all windows
+  of the drawn clusters, so the interval reflects the number of independent
+  units, not the number of overlapping windows. With one window per cluster
+  this is the ordinary bootstrap.
+  """
+  v = np.asarray(values, np.float64)
+  ids, inv = np.unique(np.asarray(clusters), return_inverse=True)
+  c = len(ids)
+  sums = np.zeros((c,) + v.shape[1:])
+  np.add.at(sums, inv, v)
+  counts = np.bincount(inv, minlength=c).astype(np.float64)
   rng = np.random.default_rng(seed)
-  idx = rng.integers(0, s, size=(num_resamples, s))
-  means = errors[idx].mean(axis=1)                       # (R, H)
+  draw = rng.integers(0, c, size=(num_resamples, c))
+  w = np.zeros((num_resamples, c))                       # how often each cluster was drawn
+  np.add.at(w, (np.arange(num_resamples)[:, None], draw), 1.0)
+  means = (w @ sums.reshape(c, -1)) / (w @ counts)[:, None]
+  means = means.reshape((num_resamples,) + v.shape[1:])
   a = (1.0 - level) / 2.0
   return np.stack([np.quantile(means, a, axis=0), np.quantile(means, 1 - a, axis=0)], -1)
 
 
-def summarize(errors: np.ndarray, frames: tuple[int, ...], seed: int = 0) -> dict:
-  """(S, T) per-frame errors -> {"mean": [H], "ci95": [[lo, hi]] * H, "n": S}."""
+def summarize(errors: np.ndarray, frames: tuple[int, ...], clusters: np.ndarray,
+              seed: int = 0) -> dict:
+  """(S, T) per-frame errors of S windows -> the summary every table and JSON uses.
+
+  `{"mean": [H], "ci95": [[lo, hi]] * H, "n": S, "n_clusters": C}`: the mean
+  over windows at each scored frame and its 95% cluster-bootstrap interval.
+  """
   e = np.asarray(errors)[:, list(frames)]
-  return {"mean": e.mean(0).tolist(), "ci95": bootstrap_ci(e, seed=seed).tolist(),
-          "n": int(e.shape[0])}
+  clusters = np.asarray(clusters)
+  if len(clusters) != len(e):
+    raise ValueError(f"summarize: {len(e)} windows but {len(clusters)} cluster ids")
+  n_clusters = int(len(np.unique(clusters)))
+  # One independent unit carries no information about the spread: no interval.
+  ci = (cluster_bootstrap_ci(e, clusters, seed=seed).tolist() if n_clusters >= 2
+        else [[None, None]] * e.shape[1])
+  return {"mean": e.mean(0).tolist(), "ci95": ci, "n": int(e.shape[0]), "n_clusters": n_clusters}
+
+
+def paired_summary(errors_a: np.ndarray, errors_b: np.ndarray, frames: tuple[int, ...],
+                   clusters: np.ndarray, seed: int = 0) -> dict:
+  """A minus B on the same windows: per-horizon mean difference, cluster-bootstrap CI.
+
+  `excludes_zero[h]` is True where the interval lies entirely on one side of
+  0: there the data support "A differs from B" at that horizon. Negative
+  means A has the lower error.
+  """
+  a, b = np.asarray(errors_a), np.asarray(errors_b)
+  if a.shape != b.shape:
+    raise ValueError(f"paired_summary: shapes differ, {a.shape} vs {b.shape}")
+  s = summarize(a - b, frames, clusters, seed)
+  s["excludes_zero"] = [bool(lo is not None and (lo > 0 or hi < 0)) for lo, hi in s["ci95"]]
+  return s

@@ -1,4 +1,4 @@
-"""The one autoregressive rollout (SPEC s.2 "Rollout"): a `lax.scan` over the horizon.
+"""The one autoregressive rollout (docs/model.md "Rollout"): a `lax.scan` over the horizon.
 
 Every model is driven through the same three calls on a *carry*:
 
@@ -6,10 +6,12 @@ Every model is driven through the same three calls on a *carry*:
   pred, carry, aux = step(carry)           # predict the next frame
   carry = feed(carry, frame)               # append the frame actually used next
 
-For window models (the paper's model, zero/constant velocity) the carry is
-the last N frames and `feed` slides the window. Stateful baselines (Martinez
-seq2seq, TP-RNN) carry their recurrent state and define the three methods
-themselves (`model.stateful = True`).
+The contract has two forms, `WindowModel` and `StatefulModel` below. For a
+window model (zero/constant velocity) the carry is the last N frames and
+`feed` slides the window. A stateful model defines the three methods itself:
+the paper's model carries its window and the window's per-frame style
+encodings (each frame is encoded once), the RNN baselines their recurrent
+state.
 
 The same function serves evaluation and sampling (feeding back the model's
 own predictions) and the training unroll with scheduled sampling (Bengio et
@@ -19,12 +21,35 @@ al. 2015): at step k the fed frame is the ground truth where
 from __future__ import annotations
 
 import functools
-from typing import Any, Callable
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import chex
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+
+
+@runtime_checkable
+class WindowModel(Protocol):
+  """`__call__(frames (B, N, D), train) -> {"pred": (B, D), ...}`; `num_cond` = N."""
+  num_cond: int
+
+  def __call__(self, frames, train: bool = False) -> dict: ...
+
+
+@runtime_checkable
+class StatefulModel(Protocol):
+  """`stateful = True` and the three carry methods (applied with `method=`).
+
+  `step` returns (pred (B, D), carry, aux): aux holds `last` (B, D), the frame
+  the prediction is residual to, and for the paper's loss `recon` and `kl`.
+  """
+  num_cond: int
+  stateful: bool
+
+  def init_carry(self, seed_frames) -> Any: ...
+  def step(self, carry, train: bool = False) -> tuple[Any, Any, dict]: ...
+  def feed(self, carry, frame) -> Any: ...
 
 
 def _window_init(model, seed_frames):

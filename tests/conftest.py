@@ -11,7 +11,7 @@ SHARED_DATA = pathlib.Path(os.environ.get("STYLEPRED_SHARED_DATA", ROOT.parent /
 
 
 def smoke_config():
-  from configs import synthetic
+  from stylepred_jax.configs import synthetic
   return synthetic.get_config("smoke")
 
 

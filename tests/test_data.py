@@ -70,7 +70,7 @@ def test_window_sampler_is_a_pure_function_of_step():
   clips = [np.arange(40 * 3, dtype=np.float32).reshape(40, 3), np.ones((12, 3), np.float32)]
   s1 = WindowSampler(clips, [0, 1], length=8, batch_size=4, seed=5)
   s2 = WindowSampler(clips, [0, 1], length=8, batch_size=4, seed=5)
-  assert s1.num_windows == 33 + 5 and s1.steps_per_epoch == 9
+  assert s1.num_windows == 33 + 5 and s1.steps_per_pass == 9
   for step in (0, 3, 9, 20):
     b1, b2 = s1.batch(step), s2.batch(step)
     assert b1["frames"].shape == (4, 8, 3)

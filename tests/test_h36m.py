@@ -85,23 +85,25 @@ def test_srnn_test_windows(h36m_root, h36m_cache):
 def test_zero_velocity_reproduces_published_numbers(h36m_root, h36m_cache, tmp_path):
   """The whole evaluation chain (load, 25 Hz, seeds, conversion, scoring) against SPEC s.4."""
   import json
-  from configs import h36m as h36m_config
-  from stylepred_jax import trainer
+  from stylepred_jax.configs import h36m as h36m_config
+  from stylepred_jax import experiment
   c = h36m_config.get_config()
   c.model.name = "zero_velocity"
   c.data.root = str(h36m_root)
   c.data.cache_dir = h36m_cache
-  exp = trainer.setup(c)
-  assert len(exp.norm.kept[exp.norm.kept < 99]) == 54          # SPEC: 54 of 99 dims vary
-  res = trainer.evaluate(exp, str(tmp_path))["srnn8"]
+  exp = experiment.setup(c)
+  assert len(exp.norm.kept[exp.norm.kept < 99]) == 54          # 54 of 99 dims vary
+  res = experiment.evaluate(exp, str(tmp_path))["sets"]["srnn8"]
   for action, want in PUBLISHED_ZERO_VELOCITY.items():
-    got = res["methods"]["zero_velocity"][action]["mean"]
+    got = res["labels"][action]["zero_velocity"]["mean"]
     assert [round(x, 2) for x in got] == want, (action, got)
-  with open(tmp_path / "eval" / "srnn8.json") as f:
+  with open(tmp_path / "eval" / "results.json") as f:
     saved = json.load(f)
-  assert saved["method"] == "zero_velocity" and saved["protocol"] == "srnn8"
-  assert saved["horizons_ms"] == [80, 160, 320, 400, 560, 1000]
-  assert saved["actions"]["walking"]["n"] == 8 and len(saved["actions"]["walking"]["ci95"]) == 6
+  assert saved["protocol"] == "srnn" and saved["methods"] == ["zero_velocity"]
+  s = saved["sets"]["srnn8"]
+  assert s["horizons_ms"] == [80, 160, 320, 400, 560, 1000]
+  walk = s["labels"]["walking"]["zero_velocity"]
+  assert walk["n"] == 8 and walk["n_clusters"] == 2 and len(walk["ci95"]) == 6
   # S5 discussion, directions, sittingdown, waiting are missing here: listed, not fatal.
-  assert set(saved["missing_actions"]) == {"discussion", "directions", "sittingdown", "waiting"}
-  assert (tmp_path / "eval" / "srnn8.md").read_text().count("| walking |") == 1
+  assert {m["action"] for m in s["missing"]} == {"discussion", "directions", "sittingdown", "waiting"}
+  assert (tmp_path / "eval" / "results.md").read_text().count("| walking |") == 1

@@ -1,58 +1,92 @@
-"""Every method trains, checkpoints and evaluates through the shared trainer (tiny sizes)."""
+"""Every preset trains, checkpoints and evaluates through the one launcher (tiny sizes)."""
 import json
 import os
 
 import numpy as np
 import pytest
 
-from stylepred_jax import trainer
-from stylepred_jax.methods import METHODS, method_config
+from stylepred_jax import experiment
+from stylepred_jax.models import is_trainable
+from stylepred_jax.presets import PRESETS, preset_config
 
-NAMES = ["stylepred", "stylepred_wo_se", "stylepred_fc_gauss", "stylepred_n2", "seq2seq", "seq2seq_sup", "tprnn",
-         "zero_velocity", "constant_velocity"]
+NAMES = ["stylepred", "stylepred_wo_se", "stylepred_fc_gauss", "stylepred_n2", "seq2seq_sup",
+         "seq2seq_unsup", "tprnn", "zero_velocity", "constant_velocity"]
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_each_method_trains_and_evaluates(smoke, tmp_path, name):
   extra = {"train.num_steps": 2}
-  if name in ("seq2seq", "seq2seq_sup", "tprnn"):
-    extra.update({"train.unroll": 2, "train.batch_size": 4})
-  c = method_config(smoke, name, extra)
-  res = trainer.train_and_evaluate(c, str(tmp_path))
+  if name in ("seq2seq_sup", "seq2seq_unsup", "tprnn"):
+    extra.update({"train.unroll": 2, "train.batch_size": 4, "model.num_cond": 5, "eval.past": 5})
+  c = preset_config(smoke, name, extra)
+  res = experiment.train_and_evaluate(c, str(tmp_path))
   key = c.model.name
-  assert len(res["methods"][key]["mean"]) == 6
-  if trainer.is_trainable(c.model):
+  avg = res["sets"]["labelled4"]["labels"]["average"]
+  assert len(avg[key]["mean"]) == 6
+  if is_trainable(c.model):
     assert os.path.isdir(tmp_path / "checkpoints" / "2")
-  assert json.load(open(tmp_path / "eval" / "results.json"))["methods"][key]["n"] == 28
+  assert json.load(open(tmp_path / "eval" / "results.json"))["sets"]["labelled4"]["labels"][
+      "average"][key]["n"] == 28
 
 
-def test_method_overrides(smoke):
-  c = method_config(smoke, "seq2seq")
+def test_preset_overrides(smoke):
+  c = preset_config(smoke, "seq2seq_sup")
   assert c.model.name == "seq2seq" and c.model.num_cond == smoke.eval.past
   assert c.train.optimizer == "sgd" and c.train.grad_clip == 5.0 and c.train.batch_size == 16
-  assert method_config(smoke, "tprnn").train.learning_rate == 0.01
-  assert method_config(smoke, "stylepred_n3").model.num_cond == 3
-  with pytest.raises(ValueError, match="unknown method 'lstm'"):
-    method_config(smoke, "lstm")
-  assert set(NAMES) <= set(METHODS)
+  assert c.train.unroll == smoke.eval.horizon and c.data.label_one_hot and not c.data.root_velocity
+  assert c.train.sampler == "martinez" and c.train.num_epochs == 10
+  assert not preset_config(smoke, "seq2seq_unsup").data.label_one_hot
+  assert preset_config(smoke, "tprnn").train.learning_rate == 0.01
+  assert preset_config(smoke, "stylepred_n3").model.num_cond == 3
+  with pytest.raises(ValueError, match=r"unknown method\(s\) \['lstm'\]"):
+    preset_config(smoke, "lstm")
+  assert set(NAMES) <= set(PRESETS)
 
 
-def test_compare_writes_combined_table(smoke, tmp_path):
+def test_baselines_see_raw_one_hot_and_no_root_velocity(smoke):
+  c = preset_config(smoke, "seq2seq_sup")
+  exp = experiment.setup(c)
+  n = len(exp.dataset.label_names)
+  base = experiment.setup(smoke)
+  vel = [v for v in base.dataset.layout.root_vel if v >= 0]
+  assert vel and not set(vel) & set(exp.norm.kept.tolist())        # velocity never seen
+  assert exp.layout.dim == base.layout.dim - len(vel) + n
+  x = exp.norm.normalize(exp.dataset.clips["train"][0])
+  np.testing.assert_array_equal(np.sort(np.unique(x[:, -n:])), [0.0, 1.0])   # raw 0/1, not z-scored
+
+
+def test_compare_writes_tables_and_paired_differences(smoke, tmp_path):
   from stylepred_jax.compare import compare
   smoke.train.num_steps = 2
-  compare(smoke, str(tmp_path), ["stylepred", "stylepred_n2", "zero_velocity"])
+  out = compare(smoke, str(tmp_path), ["stylepred", "stylepred_n2", "zero_velocity"],
+                budget_frames=8 * 3 * 4)
   md = (tmp_path / "compare.md").read_text()
-  assert "| **average** | stylepred_n2 |" in md and "| neutral | zero_velocity |" in md
+  assert "| **average** | stylepred N=2 |" in md and "| neutral | zero-velocity |" in md
+  assert "stylepred - zero_velocity" in md
   saved = json.load(open(tmp_path / "compare.json"))
-  assert set(saved["tables"]["test"]) == {"stylepred", "stylepred_n2", "zero_velocity"}
+  assert set(saved["tables"]["labelled4"]["average"]) == {"stylepred", "stylepred_n2", "zero_velocity"}
+  p = saved["paired"]["labelled4"]["average"]["stylepred - zero_velocity"]
+  assert len(p["mean"]) == 6 and len(p["ci95"]) == 6 and len(p["excludes_zero"]) == 6
+  a = saved["tables"]["labelled4"]["average"]["stylepred"]["mean"]
+  b = saved["tables"]["labelled4"]["average"]["zero_velocity"]["mean"]
+  np.testing.assert_allclose(p["mean"], np.subtract(a, b), atol=1e-6)
+  assert saved["budget"]["stylepred"]["frames"] == 8 * 3 * 4 and saved["budget"]["stylepred"]["steps"] == 4
+  assert out["budget"]["zero_velocity"]["frames"] == 0
+
+
+def test_compare_rejects_unknown_methods_before_training(smoke, tmp_path):
+  from stylepred_jax.compare import compare
+  with pytest.raises(ValueError, match="nope"):
+    compare(smoke, str(tmp_path), ["stylepred", "nope"])
+  assert not (tmp_path / "stylepred").exists()
 
 
 def test_label_one_hot_is_appended_and_predicted_not_scored(smoke):
   smoke.data.label_one_hot = True
-  exp = trainer.setup(smoke)
+  exp = experiment.setup(smoke)
   n = len(exp.dataset.label_names)
   clip = exp.dataset.clips["train"][0]
   assert clip.shape[1] == 51 + n and exp.dataset.layout.dim == 51 + n
   np.testing.assert_array_equal(clip[:, 51:].sum(1), 1.0)
-  assert exp.dataset.layout.rot_columns == trainer.setup(method_config(smoke, "stylepred",
+  assert exp.dataset.layout.rot_columns == experiment.setup(preset_config(smoke, "stylepred",
       {"data.label_one_hot": False})).dataset.layout.rot_columns

@@ -80,4 +80,5 @@ def test_tprnn_reads_velocity_and_one_step_stale_context():
   assert not np.allclose(new["h0"], carry["h0"])                            # update consumed u_t
   fed = m.apply({"params": p}, new, pred, method=m.feed)
   np.testing.assert_allclose(fed["u"], pred - x[:, -1], atol=1e-6)          # own prediction fed back
-  assert TPRNN.loss == "mse" and Seq2Seq.loss == "mse"
+  from stylepred_jax.models import model_spec
+  assert model_spec("tprnn").loss == "mse" and model_spec("seq2seq").loss == "mse"

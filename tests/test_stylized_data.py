@@ -44,8 +44,8 @@ def test_resampled_bandai_clip_is_continuous(stylized_root):
 
 
 def test_stylized_dataset_split_by_clip(stylized_root, tmp_path):
-  from configs import stylized_walk
-  from stylepred_jax import trainer
+  from stylepred_jax.configs import stylized_walk
+  from stylepred_jax import experiment as trainer
   c = stylized_walk.get_config("smoke")
   c.data.root = str(stylized_root / "bandai2-walk" / "data")
   exp = trainer.setup(c)
@@ -57,7 +57,8 @@ def test_stylized_dataset_split_by_clip(stylized_root, tmp_path):
       counts[ds.label_names[lab]] += 1
   assert counts == {"active": 32, "elderly": 17, "exhausted": 23, "feminine": 27,
                     "masculine": 25, "normal": 24, "youthful": 27}
-  path = trainer.write_split(exp, str(tmp_path))
+  from stylepred_jax.workdir import check_split
+  path = check_split(exp.dataset, str(tmp_path), writing=True)
   saved = json.load(open(path))["splits"]
   train = {e["clip"] for e in saved["train"]}
   test = {e["clip"] for e in saved["test"]}
@@ -69,22 +70,24 @@ def test_stylized_dataset_split_by_clip(stylized_root, tmp_path):
 
 
 def test_train_evaluate_and_export_bvh(stylized_root, tmp_path):
-  """Smoke run on the real set: styles.{json,md} written; exported ground truth re-reads to the same frames."""
-  from configs import stylized_walk
+  """Smoke run on the real set: results written per style; exported ground truth re-reads to the same frames."""
+  from stylepred_jax.configs import stylized_walk
   from stylepred_jax.export import export
-  from stylepred_jax import trainer
+  from stylepred_jax import experiment as trainer
   from stylepred_jax.data.pipeline import sample_windows
   c = stylized_walk.get_config("smoke")
   c.data.root = str(stylized_root / "bandai2-walk" / "data")
   trainer.train_and_evaluate(c, str(tmp_path))
-  saved = json.load(open(tmp_path / "eval" / "styles.json"))
-  assert set(saved["protocols"]) == {"styles4"} and saved["horizons_ms"] == [80, 160, 320, 400, 560, 1000]
-  avg = saved["protocols"]["styles4"]["methods"]
+  saved = json.load(open(tmp_path / "eval" / "results.json"))
+  assert set(saved["sets"]) == {"labelled4"}
+  assert saved["sets"]["labelled4"]["horizons_ms"] == [80, 160, 320, 400, 560, 1000]
+  avg = saved["sets"]["labelled4"]["labels"]["average"]
   assert avg["stylepred"]["n"] == avg["zero_velocity"]["n"] == 7 * 4
-  assert "| **average** | zero_velocity |" in (tmp_path / "eval" / "styles.md").read_text()
+  assert avg["stylepred"]["n_clusters"] >= 7
+  assert "| **average** | zero_velocity |" in (tmp_path / "eval" / "results.md").read_text()
   paths = export(c, str(tmp_path), str(tmp_path / "export"), per_style=1)
   assert len(paths) == 14 and all(p.endswith(("_pred.bvh", "_gt.bvh")) for p in paths)
-  exp = trainer.setup(c)
+  exp = trainer.setup(c, str(tmp_path))
   wins, _ = sample_windows(exp.dataset.clips["test"], exp.dataset.labels["test"], 50, 1, int(c.eval.seed))
   gt = bvh.read(paths[1])
   assert gt.num_frames == 50 and gt.frame_time == pytest.approx(1 / 25)

@@ -7,20 +7,22 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from stylepred_jax import trainer
-from stylepred_jax.train import create_train_state, make_optimizer, make_train_step, teacher_probability
+from stylepred_jax import experiment
+from stylepred_jax.train_step import (RunLength, create_train_state, make_optimizer, make_train_step,
+                                      teacher_probability)
 
 
-def _state_and_step(exp, spe=10):
+def _state_and_step(exp, run=RunLength(100, 10)):
   c = exp.config
-  tx = make_optimizer(c.train, spe)
+  tx = make_optimizer(c.train, run)
   x = jnp.zeros((1, exp.model.num_cond, exp.layout.dim))
-  return create_train_state(exp.model, jax.random.PRNGKey(0), x, tx), make_train_step(exp.model, c.train, spe)
+  return (create_train_state(exp.model, jax.random.PRNGKey(0), x, tx),
+          make_train_step(exp.model, c.train, run, loss=experiment.resolve_loss(c)))
 
 
 def test_train_step_metrics_and_single_trace(smoke):
-  exp = trainer.setup(smoke)
-  sampler = trainer.make_sampler(exp)
+  exp = experiment.setup(smoke)
+  sampler = experiment.make_sampler(exp)
   state, step = _state_and_step(exp)
   rng = jax.random.PRNGKey(1)
   for i in range(3):
@@ -32,21 +34,39 @@ def test_train_step_metrics_and_single_trace(smoke):
   assert int(state.step) == 3
 
 
-def test_teacher_probability_schedule(smoke):
+def test_schedules_keep_the_papers_shape_over_a_budget_run(smoke):
+  """150 epochs of num_steps / 150 steps: P = 0 from 40/150 of the run, lr ends at 0.98^149."""
   t = smoke.train
-  spe = 10
-  assert float(teacher_probability(0, t, spe)) == 1.0
-  assert float(teacher_probability(25, t, spe)) == pytest.approx(0.95)
-  assert float(teacher_probability(10**6, t, spe)) == 0.0
+  run = RunLength(300, 150)
+  assert float(teacher_probability(0, t, run)) == 1.0
+  assert float(teacher_probability(79, t, run)) == pytest.approx(0.025)
+  assert float(teacher_probability(80, t, run)) == 0.0
+  lr = experiment.make_optimizer  # noqa: F841 (schedule below)
+  from stylepred_jax.train_step import learning_rate_schedule
+  sched = learning_rate_schedule(t, run)
+  assert float(sched(299)) == pytest.approx(0.005 * 0.98**149, rel=1e-5)
+  # Fractional epoch length (2000 / 150) is exact in integer arithmetic.
+  run2 = RunLength(2000, 150)
+  assert int(run2.epoch(1999)) == 149 and int(run2.epoch(40)) == 3 and int(run2.epoch(39)) == 2
+
+
+def test_run_length_from_config(smoke):
+  smoke.train.num_steps = 300
+  assert experiment.run_length(smoke, 999) == RunLength(300, 150)
+  smoke.train.num_steps = 0
+  smoke.train.num_epochs = 4
+  assert experiment.run_length(smoke, 7) == RunLength(28, 4)        # 0: one data pass
+  smoke.train.steps_per_epoch = 5
+  assert experiment.run_length(smoke, 7) == RunLength(20, 4)
 
 
 def test_learns_on_small_synthetic_data(smoke):
   """A short run beats zero-velocity at one-step prediction on unseen windows."""
   smoke.train.unroll = 2
   smoke.train.batch_size = 16
-  exp = trainer.setup(smoke)
-  sampler = trainer.make_sampler(exp)
-  state, step = _state_and_step(exp, spe=1000)
+  exp = experiment.setup(smoke)
+  sampler = experiment.make_sampler(exp)
+  state, step = _state_and_step(exp, RunLength(150_000, 150))
   rng = jax.random.PRNGKey(0)
   n = exp.model.num_cond
 
@@ -55,7 +75,7 @@ def test_learns_on_small_synthetic_data(smoke):
     return (float(jnp.mean(jnp.sum((pred - frames[:, n]) ** 2, -1))),
             float(jnp.mean(jnp.sum((frames[:, n - 1] - frames[:, n]) ** 2, -1))))
 
-  held_out = jnp.asarray(sampler.batch(10**6)["frames"])  # a far-away epoch's batch
+  held_out = jnp.asarray(sampler.batch(10**6)["frames"])  # a far-away data pass's batch
   before, zero_vel = one_step_errors(state.params, held_out)
   for i in range(150):
     state, m = step(state, sampler.batch(i), rng)
@@ -65,32 +85,46 @@ def test_learns_on_small_synthetic_data(smoke):
 
 
 def test_resume_equals_uninterrupted(smoke, tmp_path):
-  exp = trainer.setup(smoke)
-  full = trainer.train(exp, str(tmp_path / "a"))
-  trainer.train(exp, str(tmp_path / "b"), stop_after=3)     # "killed" after step 3
+  exp = experiment.setup(smoke)
+  full = experiment.train(exp, str(tmp_path / "a"))
+  experiment.train(exp, str(tmp_path / "b"), stop_after=3)     # "killed" after step 3
   steps = sorted(int(d) for d in os.listdir(tmp_path / "b" / "checkpoints") if d.isdigit())
   assert steps == [3]
-  resumed = trainer.train(exp, str(tmp_path / "b"))
+  resumed = experiment.train(exp, str(tmp_path / "b"))
   assert int(resumed.step) == int(full.step) == smoke.train.num_steps
   chex.assert_trees_all_close(resumed.params, full.params, rtol=0, atol=0)
   chex.assert_trees_all_close(resumed.opt_state, full.opt_state, rtol=0, atol=0)
+  # metrics.jsonl: each logged step once, even though step 2 was logged before the "kill".
+  steps_logged = [json.loads(l)["step"] for l in open(tmp_path / "b" / "metrics.jsonl")]
+  assert steps_logged == sorted(set(steps_logged))
 
 
 def test_train_and_evaluate_writes_results(smoke, tmp_path):
-  res = trainer.train_and_evaluate(smoke, str(tmp_path))
+  res = experiment.train_and_evaluate(smoke, str(tmp_path))
   with open(tmp_path / "eval" / "results.json") as f:
     saved = json.load(f)
-  assert saved["dataset"] == "synthetic"
-  assert saved["horizons_ms"] == [80, 160, 320, 400, 560, 1000]
+  assert saved["dataset"] == "synthetic" and saved["unit"] == "radians"
+  assert saved["checkpoint"] == {"step": smoke.train.num_steps, "selected_by": "last"}
+  s = saved["sets"]["labelled4"]
+  assert s["horizons_ms"] == [80, 160, 320, 400, 560, 1000]
   for name in ("stylepred", "zero_velocity"):
-    m = saved["methods"][name]
-    assert len(m["mean"]) == 6 and len(m["ci95"]) == 6 and m["n"] == 7 * 4
+    m = s["labels"]["average"][name]
+    assert len(m["mean"]) == 6 and len(m["ci95"]) == 6 and m["n"] == 7 * 4 and m["n_clusters"] == 7
     assert all(lo <= mu <= hi for mu, (lo, hi) in zip(m["mean"], m["ci95"]))
+    # One test clip per style in the smoke split: no interval from one unit.
+    assert s["labels"]["neutral"][name]["n_clusters"] == 1
+    assert s["labels"]["neutral"][name]["ci95"][0] == [None, None]
   md = (tmp_path / "eval" / "results.md").read_text()
-  assert "| zero_velocity |" in md and "1000 ms" in md
-  # Re-evaluating the checkpoint gives the same numbers.
-  again = trainer.evaluate(trainer.setup(smoke), str(tmp_path))
-  np.testing.assert_allclose(again["methods"]["stylepred"]["mean"], res["methods"]["stylepred"]["mean"])
+  assert "| zero_velocity |" in md and "1000 ms" in md and "n_clusters" in md
+  csv = (tmp_path / "eval" / "results.csv").read_text().splitlines()
+  assert csv[0].startswith("# Euler-angle error in radians")
+  assert csv[1] == "set,label,method,horizon_ms,mean,ci_low,ci_high,n,n_clusters"
+  assert len(csv) == 2 + 8 * 2 * 6
+  # Re-evaluating the checkpoint gives the same numbers, with the stored normaliser.
+  again = experiment.evaluate(experiment.setup(smoke, str(tmp_path)), str(tmp_path))
+  np.testing.assert_allclose(again["sets"]["labelled4"]["labels"]["average"]["stylepred"]["mean"],
+                             res["sets"]["labelled4"]["labels"]["average"]["stylepred"]["mean"])
+  assert json.load(open(tmp_path / "train_time.json"))["steps"] == smoke.train.num_steps
 
 
 @pytest.mark.parametrize("key,value,match", [
@@ -101,6 +135,9 @@ def test_train_and_evaluate_writes_results(smoke, tmp_path):
     ("data.layout.num_joints", 20, r"config\.data\.layout\.num_joints=20"),
     ("data.layout.dim", 99, r"config\.data\.layout\.dim=99"),
     ("model.encoder", "cnn", r"config\.model\.encoder"),
+    ("eval.protocol", "nope", r"config\.eval\.protocol"),
+    ("train.steps_per_epoch", 3, r"config\.train\.steps_per_epoch"),
+    ("train.select", "best", r"config\.train\.select"),
 ])
 def test_bad_configs_fail_at_start_naming_the_key(smoke, key, value, match):
   node = smoke
@@ -109,4 +146,17 @@ def test_bad_configs_fail_at_start_naming_the_key(smoke, key, value, match):
     node = node[p]
   node[last] = value
   with pytest.raises(ValueError, match=match):
-    trainer.setup(smoke)
+    experiment.setup(smoke)
+
+
+def test_val_selection_scores_the_best_val_checkpoint(smoke, tmp_path):
+  smoke.train.select = "val"
+  smoke.train.val_every = 2
+  smoke.train.val_windows = 2
+  res = experiment.train_and_evaluate(smoke, str(tmp_path))
+  recs = [json.loads(l) for l in open(tmp_path / "metrics.jsonl")]
+  vals = {r["step"]: r["val_error"] for r in recs if "val_error" in r}
+  assert sorted(vals) == [2, 4, 6]
+  best_step = min(vals, key=vals.get)
+  assert res["checkpoint"]["selected_by"] == "val" and res["checkpoint"]["step"] == best_step
+  assert res["checkpoint"]["val_error"] == pytest.approx(vals[best_step])

@@ -9,6 +9,8 @@ read -> write -> read is exact.
 """
 from __future__ import annotations
 
+from stylepred_jax.errors import DataFileError
+
 import dataclasses
 import os
 from typing import Sequence
@@ -23,7 +25,7 @@ ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 _ALL_CHANNELS = POSITION_CHANNELS + ROTATION_CHANNELS
 
 
-class BVHError(ValueError):
+class BVHError(DataFileError):
   """A malformed BVH file; the message names the file and line."""
 
 

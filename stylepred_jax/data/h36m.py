@@ -9,6 +9,8 @@ velocity for the temporal encoder, and draws the field's test windows
 """
 from __future__ import annotations
 
+from stylepred_jax.errors import DataFileError
+
 import hashlib
 import os
 import pathlib
@@ -16,7 +18,7 @@ from typing import Iterable
 
 import numpy as np
 
-from stylepred_jax.data import register
+from stylepred_jax.data.registry import register
 from stylepred_jax.data.textparse import is_number
 from stylepred_jax.data.pipeline import MotionDataset, root_velocity
 from stylepred_jax.layout import FrameLayout
@@ -30,7 +32,7 @@ CACHE_VERSION = 1
 FPS = 25.0
 
 
-class H36MFileError(ValueError):
+class H36MFileError(DataFileError):
   """A missing or malformed Human3.6M file; the message names the file (and line)."""
 
 
@@ -167,32 +169,37 @@ def srnn_start_indices(len1: int, len2: int, num: int = 8, seed: int = SRNN_SEED
 
 
 def srnn_test_windows(root, action: str, num: int = 8, subject: int = 5,
-                      seed: int = SRNN_SEED, cache_dir: str | None = "") -> np.ndarray:
+                      seed: int = SRNN_SEED, cache_dir: str | None = "",
+                      with_subactions: bool = False):
   """The protocol's test windows of one action: (num, 75, 99) at 25 Hz, raw.
 
   `num=8` is the Martinez/SRNN protocol; `num=256` the 256-per-action variant
   (128 per subaction, the same seeded draws continued). Frames 0..49 condition,
-  50..74 are the targets.
+  50..74 are the targets. `with_subactions=True` also returns each window's
+  subaction (1 or 2): the independent unit a window was cut from.
   """
   seqs, missing = load_sequences(root, [subject], [action], cache_dir)
   if missing:
     raise H36MFileError(f"cannot build {action} test windows: missing {', '.join(missing)}")
   s1, s2 = seqs[(subject, action, 1)], seqs[(subject, action, 2)]
   starts = srnn_start_indices(len(s1), len(s2), num, seed)
-  return np.stack([(s1 if sub == 1 else s2)[i:i + 75] for sub, i in starts]).astype(np.float32)
+  wins = np.stack([(s1 if sub == 1 else s2)[i:i + 75] for sub, i in starts]).astype(np.float32)
+  if with_subactions:
+    return wins, np.asarray([sub for sub, _ in starts], np.int32)
+  return wins
 
 
 @register("h36m")
 def build(cfg) -> MotionDataset:
   """Action-agnostic Human3.6M: train subjects -> train clips, `val_subjects` -> val, S5 -> test."""
-  if not cfg.get("root"):
+  if not cfg.root:
     raise ValueError("config.data.root: set it to a Human3.6M exp-map dataset directory "
                      "(the folder holding S1, S5, ...)")
-  actions = tuple(cfg.get("actions") or ACTIONS)
-  cache = cfg.get("cache_dir", "") or ""
+  actions = tuple(cfg.actions or ACTIONS)
+  cache = cfg.cache_dir or ""
   cache = None if cache == "none" else cache
-  splits = {"train": tuple(cfg.train_subjects), "val": tuple(cfg.get("val_subjects", ()) or ()),
-            "test": tuple(cfg.get("test_subjects", (5,)))}
+  splits = {"train": tuple(cfg.train_subjects), "val": tuple(cfg.val_subjects or ()),
+            "test": tuple(cfg.test_subjects)}
   clips, labels, names, missing_all = {}, {}, {}, []
   for split, subjects in splits.items():
     seqs, missing = load_sequences(cfg.root, subjects, actions, cache)

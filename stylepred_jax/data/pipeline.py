@@ -1,9 +1,10 @@
 """Clips -> normalisation statistics (train split only) -> windows -> batches.
 
 Batches come from a numpy generator whose whole state is one integer, the
-global step: epoch `e` visits the windows in the permutation drawn from
-`default_rng([seed, e])`, so resuming at step `s` replays exactly what an
-uninterrupted run would have seen from step `s` on.
+global step: data pass `p` visits the windows in the permutation drawn from
+`default_rng([seed, p])`, so resuming at step `s` replays exactly what an
+uninterrupted run would have seen from step `s` on. (A data pass is not an
+epoch: epochs are 1/num_epochs of a run, `train.RunLength`.)
 """
 from __future__ import annotations
 
@@ -43,6 +44,7 @@ class MotionDataset:
   missing_files: list[str] = dataclasses.field(default_factory=list)
   skeleton: object = None
   label_one_hot: bool = False
+  raw_columns: tuple[int, ...] = ()   # columns the normaliser passes through unscaled (one-hot)
 
 
 def with_label_one_hot(ds: MotionDataset) -> MotionDataset:
@@ -56,7 +58,8 @@ def with_label_one_hot(ds: MotionDataset) -> MotionDataset:
   clips = {k: [np.concatenate([c, np.repeat(eye[l][None], len(c), 0)], 1)
                for c, l in zip(v, ds.labels[k])] for k, v in ds.clips.items()}
   layout = dataclasses.replace(ds.layout, dim=ds.layout.dim + n)
-  return dataclasses.replace(ds, clips=clips, layout=layout, label_one_hot=True)
+  raw = tuple(range(ds.layout.dim, ds.layout.dim + n))
+  return dataclasses.replace(ds, clips=clips, layout=layout, label_one_hot=True, raw_columns=raw)
 
 
 def append_one_hot(windows: np.ndarray, label: int, num_labels: int) -> np.ndarray:
@@ -100,12 +103,27 @@ class Normalizer:
   kept: np.ndarray  # int indices of kept dims
 
   @classmethod
-  def fit(cls, clips: Sequence[np.ndarray], min_std: float = 1e-4) -> "Normalizer":
+  def fit(cls, clips: Sequence[np.ndarray], min_std: float = 1e-4, exclude: Sequence[int] = (),
+          raw: Sequence[int] = ()) -> "Normalizer":
+    """Statistics of the training frames.
+
+    `exclude`: columns the model never sees (re-inserted at their mean).
+    `raw`: columns kept as they are (mean 0, std 1), e.g. a 0/1 label one-hot,
+    which Martinez et al. feed unscaled.
+    """
     if not clips:
       raise ValueError("cannot fit normalisation statistics: the train split has no clips")
     x = np.concatenate([np.asarray(c, np.float64) for c in clips], 0)
     mean, std = x.mean(0), x.std(0)
-    kept = np.flatnonzero(std >= min_std)
+    bad = np.flatnonzero(~(np.isfinite(mean) & np.isfinite(std)))
+    if len(bad):
+      raise ValueError(f"normalisation statistics are not finite for dims {bad.tolist()} "
+                       f"(a non-finite or huge value in the training frames)")
+    raw = np.asarray(raw, np.int64)
+    mean[raw], std[raw] = 0.0, 1.0
+    keep = std >= min_std
+    keep[np.asarray(exclude, np.int64)] = False
+    kept = np.flatnonzero(keep)
     std = np.where(std < min_std, 1.0, std)
     return cls(mean.astype(np.float32), std.astype(np.float32), kept.astype(np.int32))
 
@@ -162,8 +180,8 @@ class WindowSampler:
     self.frames = np.concatenate(clips, 0).astype(np.float32)
     self.starts = np.concatenate(starts).astype(np.int64)
     self.window_labels = np.concatenate(labs).astype(np.int32)
-    self.steps_per_epoch = len(self.starts) // batch_size
-    if self.steps_per_epoch < 1:
+    self.steps_per_pass = len(self.starts) // batch_size
+    if self.steps_per_pass < 1:
       raise ValueError(f"{len(self.starts)} windows are fewer than one batch of {batch_size}; "
                        f"lower config.train.batch_size")
     self._perm_epoch, self._perm = -1, None
@@ -172,16 +190,16 @@ class WindowSampler:
   def num_windows(self) -> int:
     return len(self.starts)
 
-  def _permutation(self, epoch: int) -> np.ndarray:
-    if epoch != self._perm_epoch:
-      self._perm = np.random.default_rng([self.seed, epoch]).permutation(len(self.starts))
-      self._perm_epoch = epoch
+  def _permutation(self, data_pass: int) -> np.ndarray:
+    if data_pass != self._perm_epoch:
+      self._perm = np.random.default_rng([self.seed, data_pass]).permutation(len(self.starts))
+      self._perm_epoch = data_pass
     return self._perm
 
   def batch(self, step: int) -> dict[str, np.ndarray]:
     """The batch of global step `step` (pure function of `step` and the seed)."""
-    epoch, i = divmod(step, self.steps_per_epoch)
-    sel = self._permutation(epoch)[i * self.batch_size:(i + 1) * self.batch_size]
+    data_pass, i = divmod(step, self.steps_per_pass)
+    sel = self._permutation(data_pass)[i * self.batch_size:(i + 1) * self.batch_size]
     idx = self.starts[sel][:, None] + np.arange(self.length)[None]
     return {"frames": self.frames[idx], "label": self.window_labels[sel]}
 
@@ -192,23 +210,56 @@ class WindowSampler:
       step += 1
 
 
+class MartinezSampler(WindowSampler):
+  """Martinez et al.'s batches: per row, a training clip uniformly, then a start in [16, n - length).
+
+  A pure function of (seed, step) like `WindowSampler`; clips too short for
+  that range are not drawn. Every clip is equally likely, whatever its length.
+  """
+
+  FIRST = 16
+
+  def __init__(self, clips, labels, length, batch_size, seed):
+    super().__init__(clips, labels, length, batch_size, seed)
+    offs = np.cumsum([0] + [len(c) for c in clips])[:-1]
+    ok = [i for i, c in enumerate(clips) if len(c) - length > self.FIRST]
+    if not ok:
+      raise ValueError(f"martinez sampler: no training clip is longer than {length + self.FIRST} frames")
+    self._offsets = offs[ok]
+    self._lengths = np.asarray([len(clips[i]) for i in ok])
+    self._labels = np.asarray(labels)[ok].astype(np.int32)
+
+  def batch(self, step: int) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng([self.seed, 1, step])
+    c = rng.integers(0, len(self._offsets), self.batch_size)
+    start = rng.integers(self.FIRST, self._lengths[c] - self.length)
+    idx = (self._offsets[c] + start)[:, None] + np.arange(self.length)[None]
+    return {"frames": self.frames[idx], "label": self._labels[c]}
+
+
 def sample_windows(clips: Sequence[np.ndarray], labels: Sequence[int], length: int,
-                   per_label: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-  """Seeded evaluation windows: `per_label` windows of each label, (S, length, D).
+                   per_label: int, seed: int, with_clips: bool = False):
+  """Seeded evaluation windows: `per_label` windows of each label, (S, length, D), and labels (S,).
 
   For each label a fresh `default_rng([seed, label])` draws a clip (uniformly
   over that label's clips long enough) and a start within it.
+  `with_clips=True` also returns each window's clip index (its independent unit).
   """
   labels = np.asarray(labels)
-  out, labs = [], []
+  out, labs, src = [], [], []
   for lab in np.unique(labels):
     ok = [i for i in np.flatnonzero(labels == lab) if len(clips[i]) >= length]
     if not ok:
       raise ValueError(f"label {lab}: no evaluation clip has {length} frames")
     rng = np.random.default_rng([seed, int(lab)])
     for _ in range(per_label):
-      c = clips[ok[int(rng.integers(len(ok)))]]
+      ci = ok[int(rng.integers(len(ok)))]
+      c = clips[ci]
       s = int(rng.integers(0, len(c) - length + 1))
       out.append(c[s:s + length])
       labs.append(lab)
-  return np.stack(out).astype(np.float32), np.asarray(labs, np.int32)
+      src.append(ci)
+  res = np.stack(out).astype(np.float32), np.asarray(labs, np.int32)
+  if with_clips:
+    return res + (np.asarray(src, np.int32),)
+  return res

@@ -233,10 +233,10 @@ def list_clips(root: str | os.PathLike, naming: str, content: str | None) -> lis
 @register("stylized")
 def build(cfg) -> MotionDataset:
   """A directory of stylized BVH clips, labelled by style, split 5:1:1 by clip per style."""
-  if not cfg.get("root"):
+  if not cfg.root:
     raise ValueError("config.data.root: set it to a directory of BVH files")
-  clips = list_clips(cfg.root, cfg.get("naming", "bandai"), cfg.get("content", "walk"))
-  fps = float(cfg.get("fps", 25.0))
+  clips = list_clips(cfg.root, cfg.naming, cfg.content)
+  fps = float(cfg.fps)
   motions = [bvh.read(p) for p, _ in clips]
   ref = motions[0]
   for (p, _), m in zip(clips, motions):
@@ -247,7 +247,7 @@ def build(cfg) -> MotionDataset:
   frames = [to_frames(m, fps, anim, where=str(p))[0] for (p, _), m in zip(clips, motions)]
   layout = to_frames(ref, fps, anim)[1]
   styles = tuple(sorted({s for _, s in clips}))
-  wanted = tuple(cfg.get("styles", ()) or ())
+  wanted = tuple(cfg.styles or ())
   if wanted:
     bad = [s for s in wanted if s not in styles]
     if bad:
@@ -255,7 +255,7 @@ def build(cfg) -> MotionDataset:
     styles = wanted
   keep = [i for i, (_, s) in enumerate(clips) if s in styles]
   labels = [styles.index(clips[i][1]) for i in keep]
-  split = split_by_clip(labels, seed=int(cfg.get("split_seed", 0)))
+  split = split_by_clip(labels, seed=int(cfg.split_seed))
   return MotionDataset(
       name="stylized", layout=layout, fps=fps, label_names=styles,
       clips={k: [frames[keep[i]] for i in v] for k, v in split.items()},

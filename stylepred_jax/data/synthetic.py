@@ -13,7 +13,8 @@ import dataclasses
 
 import numpy as np
 
-from stylepred_jax.data.pipeline import root_velocity
+from stylepred_jax.data.pipeline import MotionDataset, root_velocity, split_by_clip
+from stylepred_jax.data.registry import register
 from stylepred_jax.layout import FrameLayout, paper_layout
 
 JOINTS = ("hips", "spine", "chest", "neck", "head",
@@ -120,3 +121,19 @@ def generate(seed: int = 0, clips_per_style: int = 14, min_frames: int = 200,
       clips.append(generate_clip(STYLES[name], rng, n, fps=fps))
       labels.append(label)
   return clips, labels, names
+
+
+@register("synthetic")
+def build(cfg) -> MotionDataset:
+  """`config.data` (name = "synthetic") -> the generated dataset, split 5:1:1 by clip."""
+  clips, labels, names = generate(
+      seed=int(cfg.seed), clips_per_style=int(cfg.clips_per_style),
+      min_frames=int(cfg.min_frames), max_frames=int(cfg.max_frames), fps=float(cfg.fps),
+      styles=tuple(cfg.styles or ()) or None)
+  split = split_by_clip(labels, seed=int(cfg.split_seed))
+  ids = [f"{names[l]}_{i:03d}" for i, l in enumerate(labels)]
+  return MotionDataset(
+      name="synthetic", layout=layout(), fps=float(cfg.fps), label_names=names,
+      clips={k: [clips[i] for i in v] for k, v in split.items()},
+      labels={k: [labels[i] for i in v] for k, v in split.items()},
+      names={k: [ids[i] for i in v] for k, v in split.items()})

@@ -9,6 +9,7 @@ import chex
 import flax.linen as nn
 
 from stylepred_jax.layout import FrameLayout
+from stylepred_jax.models.registry import register_model
 
 
 class ZeroVelocity(nn.Module):
@@ -29,3 +30,13 @@ class ConstantVelocity(nn.Module):
   def __call__(self, frames, train: bool = False):
     chex.assert_rank(frames, 3)
     return {"pred": 2.0 * frames[:, -1] - frames[:, -2]}
+
+
+@register_model("zero_velocity", trainable=False)
+def build_zero_velocity(cfg, layout: FrameLayout) -> nn.Module:
+  return ZeroVelocity(layout)
+
+
+@register_model("constant_velocity", trainable=False)
+def build_constant_velocity(cfg, layout: FrameLayout) -> nn.Module:
+  return ConstantVelocity(layout)

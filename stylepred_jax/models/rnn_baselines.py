@@ -1,4 +1,4 @@
-"""Stateful RNN baselines under the shared rollout contract (BASELINES.md).
+"""Stateful RNN baselines under the shared rollout contract (docs/baselines.md).
 
 Both carry their recurrent state through `init_carry / step / feed`
 (`stylepred_jax.rollout`), so evaluation, sampling and training unroll them
@@ -13,6 +13,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from stylepred_jax.models.registry import register_model
+
 _glorot = nn.initializers.glorot_uniform()
 
 
@@ -23,21 +25,21 @@ def _uniform(scale: float):
 
 
 class Seq2Seq(nn.Module):
-  """Martinez et al. 2017, "Residual sup." seq2seq: one tied GRU(1024), residual output.
+  """Martinez et al. 2017 residual seq2seq: one tied GRU(1024), residual output.
 
-  Kept from the released code (BASELINES.md s.1): the TF1 GRU form (reset gate
+  "Residual sup." when the frames carry the raw 0/1 action one-hot
+  (`config.data.label_one_hot`, method `seq2seq_sup`), "residual unsup."
+  without it (`seq2seq_unsup`). Kept from the released code (docs/baselines.md): the TF1 GRU form (reset gate
   on h before the matmul, gate bias 1.0, Glorot kernels), the U(-0.04, 0.04)
   output layer, the residual `y_{t+1} = y_t + W h_t + b`, the encoder over the
   first `num_cond - 1` frames with the last conditioning frame as the first
   decoder input, and sampling-based training (own predictions fed back, with
-  gradient). Dropped: the 15-d action one-hot (the paper compares
-  action-agnostic methods).
+  gradient).
   """
   layout: object
   num_cond: int = 50
   hidden: int = 1024
   stateful: bool = True
-  loss: str = "mse"
 
   def setup(self):
     d, h = self.layout.dim, self.hidden
@@ -77,7 +79,7 @@ class Seq2Seq(nn.Module):
 class TPRNN(nn.Module):
   """TP-RNN basic model (Chiu et al. 2019): M = 2 levels, K = 2 phases, on velocities.
 
-  Kept from the released code (BASELINES.md s.2): velocity input u_t = x_t -
+  Kept from the released code (docs/baselines.md): velocity input u_t = x_t -
   x_{t-1} (u_0 = 0); TF1 BasicLSTMCell gates (i, j, f, o) with forget bias +1
   and zero bias init; level 1 has one LSTM weight set and two phase states,
   updating phase (t - 1) mod 2 at step t from level 0's same-step output; the
@@ -92,7 +94,6 @@ class TPRNN(nn.Module):
   hidden: int = 1024
   alpha: float = 0.3
   stateful: bool = True
-  loss: str = "mse"
 
   def setup(self):
     d, h = self.layout.dim, self.hidden
@@ -150,3 +151,16 @@ class TPRNN(nn.Module):
 
   def __call__(self, seed, train: bool = False):
     return {"pred": self.step(self.init_carry(seed), train)[0]}
+
+
+@register_model("seq2seq", loss="mse")
+def build_seq2seq(cfg, layout) -> nn.Module:
+  """config.model.seq2seq.hidden; N = config.model.num_cond (the protocol's past)."""
+  return Seq2Seq(layout, num_cond=int(cfg.num_cond), hidden=int(cfg.seq2seq.hidden))
+
+
+@register_model("tprnn", loss="mse")
+def build_tprnn(cfg, layout) -> nn.Module:
+  """config.model.tprnn.{hidden, alpha}."""
+  return TPRNN(layout, num_cond=int(cfg.num_cond), hidden=int(cfg.tprnn.hidden),
+               alpha=float(cfg.tprnn.alpha))

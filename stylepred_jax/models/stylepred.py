@@ -27,6 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from stylepred_jax.layout import FrameLayout
+from stylepred_jax.models import kernels as kern
+from stylepred_jax.models.registry import choice, register_model
 
 
 class MLP(nn.Module):
@@ -54,23 +56,51 @@ def joint_tokens(frames: jnp.ndarray, layout: FrameLayout) -> jnp.ndarray:
 
 
 class StyleEncoder(nn.Module):
-  """Spatial transformer over joints, per frame, concatenated over N (sec. 4.2.1, eq. 4-7)."""
+  """Spatial transformer over joints, per frame (sec. 4.2.1, eq. 4-7): (B, N, D) -> (B, N, J * D).
+
+  The model concatenates the N frames' outputs into the spatial feature. Each
+  frame is encoded on its own, so a rollout encodes every frame once and keeps
+  the window's encodings in its carry (`StylePred.feed`).
+
+  `kernels="fast"` (default) runs `kernels.joint_attention` on the same
+  parameter tree that `kernels="plain"` (Flax `Dense` +
+  `MultiHeadDotProductAttention`) creates; the two agree to float rounding.
+  `scale`: "head" divides scores by sqrt(head width), "model" by sqrt(D) (eq. 6).
+  """
   layout: FrameLayout
   token_dim: int = 32
   num_heads: int = 8
   qkv_dim: int = 32
+  scale: str = "head"
+  kernels: str = "fast"
+
+  def _scale(self) -> float:
+    width = self.qkv_dim // self.num_heads if self.scale == "head" else self.token_dim
+    return 1.0 / float(np.sqrt(width))
 
   @nn.compact
   def __call__(self, frames):
     b, n = frames.shape[:2]
     tok = joint_tokens(frames, self.layout)                      # (B, N, J, 3)
+    j = tok.shape[-2]
+    if self.kernels == "fast":
+      dense = self.param("token_embed", lambda k: {
+          "kernel": nn.initializers.lecun_normal()(k, (tok.shape[-1], self.token_dim)),
+          "bias": jnp.zeros((self.token_dim,))})
+      emb = self.param("joint_embed", nn.initializers.normal(0.02), (j, self.token_dim))
+      attn = self.param("attention", lambda k: kern.attention_param_tree(
+          k, self.num_heads, self.qkv_dim, self.token_dim, self.token_dim))
+      a = kern.joint_attention(tok, dense["kernel"], dense["bias"], emb, attn, self._scale())
+      return a.reshape(b, n, -1)
     e = nn.Dense(self.token_dim, name="token_embed")(tok)       # E_i (eq. 4 input)
-    emb = self.param("joint_embed", nn.initializers.normal(0.02), (tok.shape[-2], self.token_dim))
+    emb = self.param("joint_embed", nn.initializers.normal(0.02), (j, self.token_dim))
     e = e + emb
+    rescale = self._scale() * float(np.sqrt(self.qkv_dim // self.num_heads))
+    attention_fn = lambda q, *a, **kw: nn.dot_product_attention(q * rescale, *a, **kw)
     a = nn.MultiHeadDotProductAttention(                         # eq. 4-7
         num_heads=self.num_heads, qkv_features=self.qkv_dim, out_features=self.token_dim,
-        name="attention")(e)
-    return a.reshape(b, -1)                                      # spatial feature
+        attention_fn=attention_fn, name="attention")(e)
+    return a.reshape(b, n, -1)                                   # per-frame spatial features
 
 
 class FCEncoder(nn.Module):
@@ -139,21 +169,30 @@ class TemporalEncoder(nn.Module):
 
   LSTM_1 reads frames 1, 3, 5, ... and LSTM_2 frames 2, 4, ... of the
   window's root position and velocity; their last outputs are concatenated
-  and mapped to F_t.
+  and mapped to F_t. `kernels="fast"` runs `kernels.interleaved_lstms` on the
+  parameter tree of `kernels="plain"` (two `nn.RNN(OptimizedLSTMCell)`).
   """
   layout: FrameLayout
   hidden: int = 1024
   out_dim: int = 32
+  kernels: str = "fast"
 
   @nn.compact
   def __call__(self, frames):
     cols = np.asarray(self.layout.root_columns, np.int32)
     x = frames[..., cols]
-    outs = []
-    for k, seq in enumerate((x[:, 0::2], x[:, 1::2])):
-      rnn = nn.RNN(nn.OptimizedLSTMCell(self.hidden), name=f"lstm{k + 1}")
-      outs.append(rnn(seq)[:, -1])
-    return nn.Dense(self.out_dim, name="temporal_out")(jnp.concatenate(outs, -1))
+    if self.kernels == "fast":
+      # Flax names the cells of `nn.RNN(OptimizedLSTMCell)` OptimizedLSTMCell_{0,1}.
+      trees = [self.param(f"OptimizedLSTMCell_{k}", lambda key: kern.lstm_param_tree(
+          key, x.shape[-1], self.hidden)) for k in range(2)]
+      h = kern.interleaved_lstms(x, *trees)
+    else:
+      outs = []
+      for k, seq in enumerate((x[:, 0::2], x[:, 1::2])):
+        rnn = nn.RNN(nn.OptimizedLSTMCell(self.hidden), name=f"lstm{k + 1}")
+        outs.append(rnn(seq)[:, -1])
+      h = jnp.concatenate(outs, -1)
+    return nn.Dense(self.out_dim, name="temporal_out")(h)
 
 
 class StylePred(nn.Module):
@@ -181,31 +220,101 @@ class StylePred(nn.Module):
   pred_hidden: Sequence[int] = (256, 512)
   recon_hidden: Sequence[int] = (288, 512)
   pred_init_scale: float = 1e-2
+  attention_scale: str = "head"
+  kernels: str = "fast"
 
-  @nn.compact
-  def __call__(self, frames, train: bool = False):
-    chex.assert_rank(frames, 3)
-    chex.assert_axis_dimension(frames, 1, self.num_cond)
-    chex.assert_axis_dimension(frames, 2, self.layout.dim)
+  stateful: bool = True        # rollout carry: the window and its per-frame style encodings
+
+  def setup(self):
     d = self.layout.dim
-    f_t = TemporalEncoder(self.layout, self.lstm_hidden, self.temporal_dim, name="temporal")(frames)
-    out = {}
+    self.temporal = TemporalEncoder(self.layout, self.lstm_hidden, self.temporal_dim, self.kernels)
     if self.style_encoder:
       if self.encoder == "transformer":
-        h = StyleEncoder(self.layout, self.token_dim, self.num_heads, self.qkv_dim, name="style")(frames)
+        self.style = StyleEncoder(self.layout, self.token_dim, self.num_heads, self.qkv_dim,
+                                  self.attention_scale, self.kernels)
       else:
-        h = FCEncoder(self.layout, tuple(self.fc_hidden), name="style")(frames)
+        self.style = FCEncoder(self.layout, tuple(self.fc_hidden))
       if self.latent == "gmm":
-        f_s, kl = GMMLatent(self.num_components, self.latent_dim, self.sigma, self.sampling,
-                            name="latent")(h, train)
+        self.latent_head = GMMLatent(self.num_components, self.latent_dim, self.sigma,
+                                     self.sampling, name="latent")
       else:
-        f_s, kl = GaussianLatent(self.latent_dim, name="latent")(h, train)
+        self.latent_head = GaussianLatent(self.latent_dim, name="latent")
+      self.recon_decoder = MLP((*self.recon_hidden, d))
+    self.pred_decoder = MLP((*self.pred_hidden, d), self.pred_init_scale)
+
+  @property
+  def _caches_style(self) -> bool:
+    return self.style_encoder and self.encoder == "transformer"
+
+  def _spatial(self, frames):
+    """The spatial feature of a window: (B, N * J * D) for the transformer, (B, F) for FC."""
+    h = self.style(frames)
+    return h.reshape(h.shape[0], -1)
+
+  def _predict(self, frames, spatial, train: bool) -> dict:
+    f_t = self.temporal(frames)
+    out = {}
+    if self.style_encoder:
+      f_s, kl = self.latent_head(spatial, train)
       dec_in = jnp.concatenate([f_s, f_t], -1)
-      out["recon"] = MLP((*self.recon_hidden, d), name="recon_decoder")(f_s)
+      out["recon"] = self.recon_decoder(f_s)
       out["kl"] = kl
     else:
       dec_in = f_t
       out["kl"] = jnp.zeros(frames.shape[:1], frames.dtype)
-    delta = MLP((*self.pred_hidden, d), self.pred_init_scale, name="pred_decoder")(dec_in)
-    out["pred"] = frames[:, -1] + delta
+    out["pred"] = frames[:, -1] + self.pred_decoder(dec_in)
     return out
+
+  def __call__(self, frames, train: bool = False):
+    chex.assert_rank(frames, 3)
+    chex.assert_axis_dimension(frames, 1, self.num_cond)
+    chex.assert_axis_dimension(frames, 2, self.layout.dim)
+    return self._predict(frames, self._spatial(frames) if self.style_encoder else None, train)
+
+  # Rollout contract (stylepred_jax/rollout.py). The carry is the window and, for
+  # the transformer encoder, its per-frame encodings: sliding the window encodes
+  # only the new frame. Exact: `step` equals `__call__` on the window.
+  def init_carry(self, seed):
+    chex.assert_rank(seed, 3)
+    window = seed[:, -self.num_cond:]
+    carry = {"window": window}
+    if self._caches_style:
+      carry["style"] = self.style(window)
+    return carry
+
+  def step(self, carry, train: bool = False):
+    w = carry["window"]
+    if self._caches_style:
+      spatial = carry["style"].reshape(w.shape[0], -1)
+    else:
+      spatial = self._spatial(w) if self.style_encoder else None
+    out = self._predict(w, spatial, train)
+    return out["pred"], carry, dict(out, last=w[:, -1])
+
+  def feed(self, carry, frame):
+    frame = frame[:, None].astype(carry["window"].dtype)
+    new = {"window": jnp.concatenate([carry["window"][:, 1:], frame], 1)}
+    if self._caches_style:
+      new["style"] = jnp.concatenate([carry["style"][:, 1:], self.style(frame)], 1)
+    return new
+
+
+@register_model("stylepred")
+def build_stylepred(cfg, layout: FrameLayout) -> StylePred:
+  """The paper's model from `config.model` (its keys sit at the top of the block)."""
+  if not layout.root_columns:
+    raise ValueError("config.model.name='stylepred': the temporal encoder needs root "
+                     "position/velocity columns, and the dataset layout has none")
+  return StylePred(
+      layout=layout, num_cond=int(cfg.num_cond), style_encoder=bool(cfg.style_encoder),
+      encoder=choice(cfg, "encoder", ("transformer", "fc")),
+      latent=choice(cfg, "latent", ("gmm", "gaussian")),
+      token_dim=cfg.token_dim, num_heads=cfg.num_heads, qkv_dim=cfg.qkv_dim,
+      fc_hidden=tuple(cfg.fc_hidden), num_components=cfg.num_components,
+      latent_dim=cfg.latent_dim, sigma=cfg.sigma,
+      sampling=choice(cfg, "sampling", ("mean", "component")),
+      lstm_hidden=cfg.lstm_hidden, temporal_dim=cfg.temporal_dim,
+      pred_hidden=tuple(cfg.pred_hidden), recon_hidden=tuple(cfg.recon_hidden),
+      pred_init_scale=cfg.pred_init_scale,
+      attention_scale=choice(cfg, "attention_scale", ("head", "model")),
+      kernels=choice(cfg, "kernels", ("fast", "plain")))

@@ -1,0 +1,46 @@
+"""Evaluation protocols, chosen by `config.eval.protocol` (docs/protocols.md).
+
+A protocol turns the dataset and the config into named *window sets*
+(`WindowSet`): raw windows of past + future frames, each with a label and the
+id of the independent unit (clip or subsequence) it was cut from. `run`
+scores every method on every set with the one Euler-error path, and
+`report` writes the one results schema:
+
+  results["sets"][set_name][label or "average"][method] = summary
+
+with `summary = {"mean", "ci95", "n", "n_clusters"}` (cluster bootstrap,
+`stylepred_jax.metrics`). Registering a protocol is one module and one
+`register_protocol` call.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+from stylepred_jax.evaluation.common import WindowSet, evaluate_sets, method_errors, predict_in_chunks  # noqa: F401
+
+_PROTOCOLS: dict[str, Callable] = {}
+
+
+def register_protocol(name: str):
+  """Decorator: `fn(dataset, config, split) -> list[WindowSet]` under `name`."""
+  def deco(fn):
+    _PROTOCOLS[name] = fn
+    return fn
+  return deco
+
+
+def _load_builtin():
+  from stylepred_jax.evaluation import labelled, srnn  # noqa: F401
+
+
+def known_protocols() -> tuple[str, ...]:
+  _load_builtin()
+  return tuple(sorted(_PROTOCOLS))
+
+
+def get_protocol(name: str) -> Callable:
+  _load_builtin()
+  if name not in _PROTOCOLS:
+    raise ValueError(f"config.eval.protocol={name!r}: unknown protocol; expected one of "
+                     f"{sorted(_PROTOCOLS)}")
+  return _PROTOCOLS[name]

@@ -1,0 +1,111 @@
+"""The scoring path every protocol shares: batched rollout -> de-normalise -> Euler error."""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from typing import Callable, Mapping
+
+import jax.numpy as jnp
+import numpy as np
+
+from stylepred_jax import metrics
+from stylepred_jax.data.pipeline import Normalizer
+from stylepred_jax.layout import FrameLayout
+
+
+@dataclasses.dataclass
+class WindowSet:
+  """Raw evaluation windows of one protocol setting.
+
+  windows: (S, past + horizon, D) in the dataset's full layout.
+  labels: (S,) label index; clusters: (S,) id of the independent unit.
+  """
+  name: str
+  windows: np.ndarray
+  labels: np.ndarray
+  clusters: np.ndarray
+  label_names: tuple[str, ...]
+  past: int
+  horizon: int
+  fps: float
+  wrap_euler: bool = False
+  missing: list = dataclasses.field(default_factory=list)
+
+  def fingerprint(self, layout: FrameLayout) -> str:
+    """Hash of the windows' joint rotations: paired comparisons check that two runs
+    scored the same windows (whatever extra columns a method's frames carry)."""
+    cols = [c for t in layout.rot_columns for c in t if c >= 0]
+    return hashlib.sha256(np.ascontiguousarray(self.windows[..., cols], np.float32).tobytes()
+                          ).hexdigest()[:16]
+
+
+def predict_in_chunks(predict: Callable, params, seeds: np.ndarray, horizon: int,
+                      chunk: int) -> np.ndarray:
+  """Batched rollout in fixed-size chunks (the last padded) so it compiles once."""
+  s = seeds.shape[0]
+  chunk = min(chunk, s)
+  out = []
+  for i in range(0, s, chunk):
+    x = seeds[i:i + chunk]
+    pad = chunk - x.shape[0]
+    if pad:
+      x = np.concatenate([x, np.repeat(x[-1:], pad, 0)], 0)
+    out.append(np.asarray(predict(params, jnp.asarray(x), horizon))[:chunk - pad])
+  return np.concatenate(out, 0)
+
+
+def method_errors(predict: Callable, params, norm: Normalizer, layout: FrameLayout,
+                  windows: np.ndarray, past: int, horizon: int, chunk: int,
+                  wrap: bool = False) -> np.ndarray:
+  """(S, past + horizon, D) raw windows -> (S, horizon) Euler errors of one method.
+
+  Ground truth goes through normalise -> denormalise like the predictions, so
+  dropped dimensions sit at their training mean on both sides (Martinez).
+  """
+  x = norm.normalize(windows)
+  pred = predict_in_chunks(predict, params, x[:, :past], horizon, chunk)
+  pred_full = norm.denormalize(pred)
+  gt_full = norm.denormalize(x[:, past:past + horizon])
+  return np.asarray(metrics.euler_error(jnp.asarray(pred_full), jnp.asarray(gt_full), layout, wrap))
+
+
+def scored_horizons(ws: WindowSet) -> tuple[list[int], tuple[int, ...]]:
+  hms = [h for h in metrics.HORIZONS_MS if h * ws.fps / 1000.0 <= ws.horizon + 1e-9]
+  return hms, metrics.horizon_frames(ws.fps, hms)
+
+
+def summaries(err: np.ndarray, ws: WindowSet, seed: int) -> dict[str, dict]:
+  """{label name: summary, ..., "average": summary} of one method's (S, T) errors."""
+  _, frames = scored_horizons(ws)
+  out = {}
+  for lab in np.unique(ws.labels):
+    sel = ws.labels == lab
+    out[ws.label_names[int(lab)]] = metrics.summarize(err[sel], frames, ws.clusters[sel], seed)
+  out["average"] = metrics.summarize(err, frames, ws.clusters, seed)
+  return out
+
+
+def evaluate_sets(methods: Mapping[str, tuple[Callable, object]], sets: list[WindowSet],
+                  norm: Normalizer, layout: FrameLayout, chunk: int, seed: int
+                  ) -> tuple[dict, dict[str, np.ndarray]]:
+  """Score every method on every set.
+
+  Returns (sets_json, arrays): `sets_json[set][label][method] = summary`, and
+  the per-window errors (`"{set}/{method}"`, `"{set}/labels"`, `"{set}/clusters"`)
+  for paired comparisons.
+  """
+  out, arrays = {}, {}
+  for ws in sets:
+    hms, _ = scored_horizons(ws)
+    table: dict[str, dict] = {}
+    for name, (predict, params) in methods.items():
+      err = method_errors(predict, params, norm, layout, ws.windows, ws.past, ws.horizon, chunk,
+                          ws.wrap_euler)
+      arrays[f"{ws.name}/{name}"] = err.astype(np.float32)
+      for lab, summ in summaries(err, ws, seed).items():
+        table.setdefault(lab, {})[name] = summ
+    arrays[f"{ws.name}/labels"] = ws.labels
+    arrays[f"{ws.name}/clusters"] = ws.clusters
+    out[ws.name] = {"horizons_ms": hms, "fps": ws.fps, "fingerprint": ws.fingerprint(layout),
+                    "labels": table, "missing": ws.missing}
+  return out, arrays

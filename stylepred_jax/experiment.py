@@ -1,0 +1,380 @@
+"""`train_and_evaluate(config, workdir)`: the experiment loop the `experiments/` mains call.
+
+Build data -> normaliser (fitted on the train split, or restored from the
+workdir's checkpoint) -> model from the reduced layout -> train, resuming from
+the latest checkpoint -> evaluate the model and zero-velocity with the
+configured protocol -> `workdir/eval/results.{json,md,csv}`.
+
+Nothing here names a dataset or a protocol: both come from registries.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from typing import Any, Callable
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+from absl import logging
+
+from stylepred_jax import io_util, workdir as wd
+from stylepred_jax.checkpoint import Checkpointer
+from stylepred_jax.config_check import validate
+from stylepred_jax.data import build_dataset
+from stylepred_jax.data.pipeline import (MartinezSampler, MotionDataset, Normalizer, WindowSampler,
+                                         with_label_one_hot)
+from stylepred_jax.errors import ConfigError, DataFileError, NonFiniteError
+from stylepred_jax.evaluation import evaluate_sets, get_protocol, method_errors
+from stylepred_jax.evaluation import report
+from stylepred_jax.evaluation.labelled import windows as labelled_windows
+from stylepred_jax.layout import FrameLayout, check_layout_matches
+from stylepred_jax.models import build_model, is_trainable, model_spec
+from stylepred_jax.models.baselines import ZeroVelocity
+from stylepred_jax.rollout import make_predict_fn
+from stylepred_jax.train_step import RunLength, create_train_state, make_optimizer, make_train_step
+
+
+@dataclasses.dataclass
+class Experiment:
+  config: Any
+  dataset: MotionDataset
+  norm: Normalizer
+  layout: FrameLayout  # reduced layout the model sees
+  model: nn.Module
+
+
+def fit_normalizer(config, dataset: MotionDataset) -> Normalizer:
+  """Train-split statistics; the root velocity is excluded when `data.root_velocity` is False."""
+  exclude = () if config.data.root_velocity else tuple(c for c in dataset.layout.root_vel if c >= 0)
+  return Normalizer.fit(dataset.clips["train"], float(config.data.min_std), exclude=exclude,
+                        raw=dataset.raw_columns)
+
+
+def checkpoint_meta(workdir: str | None) -> dict | None:
+  """Metadata of the latest checkpoint in `workdir`, or None."""
+  if not workdir or not os.path.isdir(os.path.join(workdir, "checkpoints")):
+    return None
+  ck = Checkpointer(workdir)
+  try:
+    return ck.read_meta() if ck.latest_step() is not None else None
+  finally:
+    ck.close()
+
+
+def setup(config, workdir: str | None = None) -> Experiment:
+  """Validate the config, load the data, get the normaliser, build the model.
+
+  With a `workdir` that holds a checkpoint, the normaliser is the one stored
+  in it (never refitted), and it must describe the same columns as the data.
+  """
+  validate(config)
+  dataset = build_dataset(config.data)
+  check_layout_matches(config.data.layout, dataset.layout, config.data.name)
+  if dataset.missing_files:
+    msg = (f"{len(dataset.missing_files)} expected files of dataset {dataset.name!r} are missing: "
+           + ", ".join(dataset.missing_files[:8]) + (" ..." if len(dataset.missing_files) > 8 else ""))
+    if config.data.require_all:
+      raise DataFileError(msg + " (config.data.require_all=True)")
+    logging.warning(msg)
+  for split in ("train", "test"):
+    if not dataset.clips[split]:
+      raise DataFileError(f"dataset {dataset.name!r}: the {split!r} split has no clips "
+                          f"(config.data.root={config.data.get('root', '')!r})")
+  if config.data.label_one_hot:
+    dataset = with_label_one_hot(dataset)
+  meta = checkpoint_meta(workdir)
+  if meta is not None and "normalizer" in meta:
+    norm = Normalizer.from_state_dict(meta["normalizer"])
+    if norm.mean.shape != (dataset.layout.dim,):
+      raise ConfigError(f"{workdir}: its checkpoint's normaliser has {norm.mean.shape[0]} columns, "
+                        f"the data now {dataset.layout.dim}")
+  else:
+    norm = fit_normalizer(config, dataset)
+  layout = norm.reduced_layout(dataset.layout)
+  model = build_model(config.model, layout)
+  return Experiment(config, dataset, norm, layout, model)
+
+
+def _fmt_time(s: float) -> str:
+  s = int(max(s, 0))
+  return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+def make_sampler(exp: Experiment) -> WindowSampler:
+  c = exp.config
+  clips = [exp.norm.normalize(x) for x in exp.dataset.clips["train"]]
+  cls = MartinezSampler if c.train.sampler == "martinez" else WindowSampler
+  return cls(clips, exp.dataset.labels["train"], int(c.model.num_cond) + int(c.train.unroll),
+             int(c.train.batch_size), seed=int(c.seed))
+
+
+def run_length(config, steps_per_pass: int) -> RunLength:
+  """The run: `num_steps` if set, else num_epochs x steps_per_epoch (0: one data pass)."""
+  t = config.train
+  epochs = int(t.num_epochs)
+  if int(t.num_steps) > 0:
+    return RunLength(int(t.num_steps), epochs)
+  return RunLength(epochs * (int(t.steps_per_epoch) or steps_per_pass), epochs)
+
+
+def describe(exp: Experiment) -> dict:
+  """The checkpoint metadata that makes a workdir self-contained (docs/workdir.md)."""
+  ds = exp.dataset
+  return {"config": wd.config_dict(exp.config), "normalizer": exp.norm.state_dict(),
+          "layout": ds.layout.to_dict(), "model_layout": exp.layout.to_dict(),
+          "dataset": {"name": ds.name, "fps": ds.fps, "label_names": list(ds.label_names),
+                      "label_one_hot": ds.label_one_hot, "raw_columns": list(ds.raw_columns)}}
+
+
+def resolve_loss(config) -> str:
+  return model_spec(config.model.name).loss if config.train.loss == "auto" else config.train.loss
+
+
+class MetricsLog:
+  """WORKDIR/metrics.jsonl: on resume at step s, records after s are dropped first."""
+
+  def __init__(self, workdir: str, start: int):
+    self.path = os.path.join(workdir, "metrics.jsonl")
+    kept = []
+    if os.path.exists(self.path):
+      with open(self.path, encoding="utf-8") as f:
+        for line in f:
+          try:
+            rec = json.loads(line)
+          except ValueError:
+            continue                                    # a line torn by a kill
+          if int(rec.get("step", 0)) <= start:
+            kept.append(json.dumps(rec))
+    io_util.atomic_write_text(self.path, "".join(k + "\n" for k in kept))
+    self._f = open(self.path, "a", encoding="utf-8")
+
+  def write(self, rec: dict) -> None:
+    clean, _ = io_util.to_strict_json(rec)
+    self._f.write(json.dumps(clean, allow_nan=False) + "\n")
+    self._f.flush()
+
+  def close(self) -> None:
+    self._f.close()
+
+
+def _finite_tree(tree) -> bool:
+  return all(bool(np.isfinite(np.asarray(x)).all()) for x in jax.tree_util.tree_leaves(tree))
+
+
+class Validator:
+  """Val-split error for checkpoint choice: mean Euler error over the horizon on val windows."""
+
+  def __init__(self, exp: Experiment):
+    c = exp.config.copy_and_resolve_references()
+    with c.unlocked():
+      c.eval.windows_per_label = (int(exp.config.train.val_windows),)
+    if not exp.dataset.clips["val"]:
+      raise ConfigError(f"config.train.val_every > 0 but dataset {exp.dataset.name!r} has no "
+                        f"val clips (H3.6M: set config.data.val_subjects)")
+    self.ws = labelled_windows(exp.dataset, c, "val")[0]
+    self.exp = exp
+    self.predict = make_predict_fn(exp.model)
+
+  def __call__(self, params) -> float:
+    e = self.exp
+    err = method_errors(self.predict, params, e.norm, e.dataset.layout, self.ws.windows,
+                        self.ws.past, self.ws.horizon, int(e.config.eval.batch_size),
+                        self.ws.wrap_euler)
+    return float(np.mean(err))
+
+
+def train(exp: Experiment, workdir: str, stop_after: int | None = None,
+          on_step: Callable[[int], None] | None = None):
+  """Train (or resume) in `workdir`; returns the final TrainState.
+
+  `stop_after` ends the loop early at that global step (as a kill would), for
+  resume tests; `on_step(step)` is called after each completed step.
+  Non-finite loss or gradients stop the run (NonFiniteError) before anything
+  of that state is saved, unless `train.on_nonfinite = "skip"`.
+  """
+  c = exp.config
+  wd.ensure_workdir(workdir)
+  wd.check_config(c, workdir, writing=True)
+  wd.check_split(exp.dataset, workdir, writing=True)
+  sampler = make_sampler(exp)
+  run = run_length(c, sampler.steps_per_pass)
+  tx = make_optimizer(c.train, run)
+  rng = jax.random.PRNGKey(int(c.seed))
+  init_rng, run_rng = jax.random.split(rng)
+  example = jnp.zeros((1, exp.model.num_cond, exp.layout.dim), jnp.float32)
+  state = create_train_state(exp.model, init_rng, example, tx)
+  ckpt = Checkpointer(workdir, int(c.train.max_to_keep))
+  best = Checkpointer(workdir, 1, "checkpoints_best") if c.train.select == "val" else None
+  start, best_val = 0, float("inf")
+  if ckpt.latest_step() is not None:
+    state, run_rng, meta = ckpt.restore(state, run_rng)
+    start = int(state.step)
+    if meta.get("data", {}).get("next_step") != start:
+      raise RuntimeError(f"checkpoint {ckpt.directory}/{start}: data position "
+                         f"{meta.get('data')} does not match step {start}")
+    if best is not None and best.latest_step() is not None:
+      best_val = float(best.read_meta()["val_error"])
+    logging.info("resumed from %s at step %d", ckpt.directory, start)
+  num_params = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
+  logging.info("model %s: %d parameters; %d training windows (%d steps per data pass); "
+               "%d steps in %d epochs of %.1f steps; K=%d, batch %d, loss %s",
+               c.model.name, num_params, sampler.num_windows, sampler.steps_per_pass, run.num_steps,
+               run.num_epochs, run.num_steps / run.num_epochs, int(c.train.unroll),
+               int(c.train.batch_size), resolve_loss(c))
+  train_step = make_train_step(exp.model, c.train, run, loss=resolve_loss(c))
+  validator = Validator(exp) if int(c.train.val_every) > 0 else None
+  end = run.num_steps if stop_after is None else min(run.num_steps, stop_after)
+  log_every, ckpt_every = int(c.train.log_every), int(c.train.checkpoint_every)
+  mlog = MetricsLog(workdir, start)
+  meta_static = describe(exp)
+  t0, s0, skipped = time.time(), start, 0
+  batches = sampler.iterate(start)
+  try:
+    for step in range(start, end):
+      batch = next(batches)
+      state, m = train_step(state, batch, run_rng)
+      done = step + 1
+      loss = float(m["loss"])                                   # syncs: one scalar per step
+      if c.train.on_nonfinite == "skip":
+        skipped += int(m["skipped"])
+      elif not (np.isfinite(loss) and np.isfinite(float(m["grad_norm"]))):
+        terms = {k: float(v) for k, v in jax.device_get(m).items() if k.startswith("l_")}
+        raise NonFiniteError(
+            f"non-finite training at step {done} (loss {loss}, |g| {float(m['grad_norm'])}, "
+            f"terms {terms}); nothing of this state was saved, the last good checkpoint "
+            f"is step {ckpt.latest_step()} in {ckpt.directory}. Lower train.learning_rate, set "
+            f"train.grad_clip, or train.on_nonfinite='skip'")
+      rec = None
+      if done % log_every == 0 or done == end:
+        mh = jax.device_get(m)
+        rate = (done - s0) / max(time.time() - t0, 1e-9)
+        rec = {"step": done, **{k: float(v) for k, v in mh.items()}, "steps_per_s": rate,
+               "skipped_total": skipped, "num_devices": jax.device_count()}
+        terms = "  ".join(f"{k[2:]} {float(v):.4f}" for k, v in sorted(mh.items()) if k.startswith("l_"))
+        logging.info("step %d/%d  loss %.4f (%s)  |g| %.3f  P %.3f  lr %.2e  %.2f steps/s  ETA %s%s",
+                     done, run.num_steps, rec["loss"], terms, rec["grad_norm"], rec["p_teacher"],
+                     rec["learning_rate"], rate, _fmt_time((run.num_steps - done) / max(rate, 1e-9)),
+                     f"  skipped {skipped}" if skipped else "")
+      if validator is not None and (done % int(c.train.val_every) == 0 or done == end):
+        val = validator(state.params)
+        rec = dict(rec or {"step": done}, val_error=val)
+        logging.info("step %d: val error %.4f (best %.4f)", done, val, min(val, best_val))
+        if val < best_val and np.isfinite(val):
+          best_val = val
+          best.save(done, state, run_rng, {**meta_static, "val_error": val,
+                                           "data": {"next_step": done, "seed": int(c.seed)}})
+      if rec is not None:
+        mlog.write(rec)
+      if done % ckpt_every == 0 or done == end:
+        if not _finite_tree(state.params):
+          raise NonFiniteError(f"step {done}: parameters are not finite; not saved")
+        ckpt.save(done, state, run_rng, {**meta_static,
+                                         "data": {"next_step": done, "seed": int(c.seed),
+                                                  "steps_per_pass": sampler.steps_per_pass}})
+      if on_step is not None:
+        on_step(done)
+  finally:
+    mlog.close()
+    ckpt.close()
+    if best is not None:
+      best.close()
+    _add_train_time(workdir, time.time() - t0, int(state.step) - s0)
+  return state
+
+
+def _add_train_time(workdir: str, seconds: float, steps: int) -> None:
+  """WORKDIR/train_time.json: wall seconds and steps of training, summed over resumes."""
+  path = os.path.join(workdir, "train_time.json")
+  rec = {"seconds": 0.0, "steps": 0}
+  if os.path.exists(path):
+    try:
+      rec = io_util.read_json(path)
+    except ValueError:
+      pass
+  rec = {"seconds": float(rec["seconds"]) + seconds, "steps": int(rec["steps"]) + steps,
+         "machine": f"{jax.devices()[0].platform} x{jax.device_count()}, {os.cpu_count()} cpus"}
+  io_util.atomic_write_json(path, rec)
+
+
+def _restore_into(exp: Experiment, ck: Checkpointer, step: int | None = None):
+  c = exp.config
+  example = jnp.zeros((1, exp.model.num_cond, exp.layout.dim), jnp.float32)
+  # Only the optimiser state's structure matters for the restore target.
+  state = create_train_state(exp.model, jax.random.PRNGKey(0), example,
+                             make_optimizer(c.train, RunLength(1, 1)))
+  return ck.restore(state, jax.random.PRNGKey(0), step)
+
+
+def restore_params(exp: Experiment, workdir: str) -> tuple[Any, dict]:
+  """Params of the checkpoint to score, and which: {"step", "selected_by"[, "val_error"]}."""
+  c = exp.config
+  if c.train.select == "val":
+    ck = Checkpointer(workdir, 1, "checkpoints_best")
+    if ck.latest_step() is None:
+      raise FileNotFoundError(f"train.select='val' but no val-selected checkpoint under "
+                              f"{ck.directory}")
+    state, _, meta = _restore_into(exp, ck)
+    info = {"step": int(state.step), "selected_by": "val", "val_error": meta.get("val_error")}
+  else:
+    ck = Checkpointer(workdir, int(c.train.max_to_keep))
+    if ck.latest_step() is None:
+      raise FileNotFoundError(f"no checkpoint under {ck.directory}; run experiments.train first")
+    state, _, _ = _restore_into(exp, ck)
+    info = {"step": int(state.step), "selected_by": "last"}
+  ck.close()
+  return state.params, info
+
+
+def evaluation_methods(exp: Experiment, params) -> dict[str, tuple[Callable, Any]]:
+  c = exp.config
+  methods = {}
+  if c.model.name != "zero_velocity":
+    methods[c.model.name] = (make_predict_fn(exp.model), params if params is not None else {})
+  methods["zero_velocity"] = (make_predict_fn(ZeroVelocity(exp.layout)), {})
+  return methods
+
+
+def evaluate(exp: Experiment, workdir: str, params=None, checkpoint: dict | None = None) -> dict:
+  """Evaluate the configured model (the selected checkpoint unless `params`) and zero-velocity."""
+  c = exp.config
+  wd.ensure_workdir(workdir)
+  wd.check_config(c, workdir, writing=not is_trainable(c.model))
+  wd.check_split(exp.dataset, workdir, writing=not is_trainable(c.model))
+  if is_trainable(c.model) and params is None:
+    params, checkpoint = restore_params(exp, workdir)
+  if checkpoint:
+    logging.info("scoring checkpoint step %s (selected by %s)", checkpoint["step"],
+                 checkpoint["selected_by"])
+  t = time.time()
+  sets = get_protocol(c.eval.protocol)(exp.dataset, c, "test")
+  sets_json, arrays = evaluate_sets(evaluation_methods(exp, params), sets, exp.norm,
+                                    exp.dataset.layout, int(c.eval.batch_size), int(c.eval.seed))
+  res = {"protocol": c.eval.protocol, "dataset": exp.dataset.name, "split": "test",
+         "unit": report.UNIT, "methods": list(evaluation_methods(exp, params)),
+         "checkpoint": checkpoint, "missing_files": list(exp.dataset.missing_files),
+         "sets": sets_json, "eval_seconds": time.time() - t}
+  paths = report.write_results(res, arrays, workdir)
+  logging.info("evaluation took %.1fs; wrote %s", res["eval_seconds"], ", ".join(paths.values()))
+  return res
+
+
+def train_and_evaluate(config, workdir: str) -> dict:
+  exp = setup(config, workdir)
+  params, checkpoint = None, None
+  if is_trainable(config.model):
+    t = time.time()
+    state = train(exp, workdir)
+    logging.info("training took %s", _fmt_time(time.time() - t))
+    if config.train.select == "last":
+      params, checkpoint = state.params, {"step": int(state.step), "selected_by": "last"}
+  res = evaluate(exp, workdir, params, checkpoint)
+  print(report_markdown(res))
+  return res
+
+
+def report_markdown(res: dict) -> str:
+  return report.results_markdown(res)

@@ -1,0 +1,150 @@
+"""Fast, exact kernels for the paper model's shapes (docs/performance.md).
+
+Two pieces of the model dominate its cost on CPU, and both are written here
+as plain `jax.numpy` arranged for XLA:CPU, on parameter trees that are
+*identical* to the generic Flax formulation (so checkpoints are shared):
+
+* `interleaved_lstms`: the multi-scale temporal encoder (paper sec. 4.2.2).
+  Each prediction re-encodes its window from a zero state, so the first cell
+  step of each LSTM has no recurrent matmul and no forget gate, and the two
+  LSTMs advance in lock-step: at step t both read one frame, so their
+  recurrent matmuls are one batched `dot_general` over a stacked weight.
+  Equal to `flax.linen.RNN(OptimizedLSTMCell)` run on frames 1, 3, 5, ... and
+  2, 4, ... (tests/test_kernels.py).
+* `joint_attention`: the style encoder's spatial self-attention over joints
+  (eq. 4-7). The token embedding and the Q/K/V projections compose into one
+  3 -> 3*32 map with a per-joint bias; scores and the weighted sum over the
+  4-wide heads are broadcast-multiply-sums that XLA fuses into loops instead of
+  thousands of 25x4x25 matmuls. Equal to `Dense` + `MultiHeadDotProductAttention`.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import jax
+import jax.numpy as jnp
+
+GATES = ("i", "f", "g", "o")   # OptimizedLSTMCell's gate order
+
+
+def lstm_param_tree(key: jax.Array, in_dim: int, hidden: int, dtype=jnp.float32) -> dict:
+  """Parameters of one LSTM, laid out as `nn.OptimizedLSTMCell(hidden)` lays them out.
+
+  `{"ii": {"kernel"}, ..., "hi": {"kernel", "bias"}, ...}` with the
+  cell's default initialisers: LeCun-normal input kernels, orthogonal
+  recurrent kernels, zero biases.
+  """
+  keys = jax.random.split(key, 8)
+  lecun = jax.nn.initializers.lecun_normal()
+  orth = jax.nn.initializers.orthogonal()
+  cell = {}
+  for k, g in enumerate(GATES):
+    cell[f"i{g}"] = {"kernel": lecun(keys[k], (in_dim, hidden), dtype)}
+    cell[f"h{g}"] = {"kernel": orth(keys[4 + k], (hidden, hidden), dtype),
+                     "bias": jnp.zeros((hidden,), dtype)}
+  return cell
+
+
+def _fused(tree: Mapping) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+  """(W_in (I, 4H), W_rec (H, 4H), b (4H,)) in gate order i, f, g, o."""
+  c = tree
+  wi = jnp.concatenate([c[f"i{g}"]["kernel"] for g in GATES], -1)
+  wh = jnp.concatenate([c[f"h{g}"]["kernel"] for g in GATES], -1)
+  b = jnp.concatenate([c[f"h{g}"]["bias"] for g in GATES], -1)
+  return wi, wh, b
+
+
+def _gates(z: jnp.ndarray):
+  i, f, g, o = jnp.split(z, 4, axis=-1)
+  return jax.nn.sigmoid(i), jax.nn.sigmoid(f), jnp.tanh(g), jax.nn.sigmoid(o)
+
+
+def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping) -> jnp.ndarray:
+  """Final hidden states of LSTM_1 over x[:, 0::2] and LSTM_2 over x[:, 1::2], from zero state.
+
+  Args:
+    x: (B, N, I) window inputs, N >= 2 (static).
+    lstm1, lstm2: parameter trees as `lstm_param_tree` makes them.
+
+  Returns:
+    (B, 2H): [h_1, h_2], the last outputs of the two LSTMs concatenated.
+  """
+  n = x.shape[1]
+  wi1, wh1, b1 = _fused(lstm1)
+  wi2, wh2, b2 = _fused(lstm2)
+  hid = wh1.shape[0]
+  # Input projections of every frame at once (tiny: I = 6), biases folded in.
+  z1 = jnp.einsum("bti,ig->btg", x[:, 0::2], wi1) + b1                # (B, L1, 4H)
+  z2 = jnp.einsum("bti,ig->btg", x[:, 1::2], wi2) + b2                # (B, L2, 4H)
+  l1, l2 = z1.shape[1], z2.shape[1]
+
+  def first(z):                           # zero state: c = i * g, no forget gate, no W_rec
+    i, g, o = (jax.nn.sigmoid(z[..., :hid]), jnp.tanh(z[..., 2 * hid:3 * hid]),
+               jax.nn.sigmoid(z[..., 3 * hid:]))
+    c = i * g
+    return c, o * jnp.tanh(c)
+
+  def cell(z, c):
+    i, f, g, o = _gates(z)
+    c = f * c + i * g
+    return c, o * jnp.tanh(c)
+
+  c1, h1 = first(z1[:, 0])
+  c2, h2 = first(z2[:, 0])
+  wh = None
+  for t in range(1, l1):
+    if t < l2:                            # both LSTMs step: one batched recurrent matmul
+      if wh is None:
+        wh = jnp.stack([wh1, wh2])
+      r = jnp.einsum("kbh,khg->kbg", jnp.stack([h1, h2]), wh)
+      c1, h1 = cell(z1[:, t] + r[0], c1)
+      c2, h2 = cell(z2[:, t] + r[1], c2)
+    else:
+      c1, h1 = cell(z1[:, t] + h1 @ wh1, c1)
+  return jnp.concatenate([h1, h2], -1)
+
+
+def attention_param_tree(key: jax.Array, num_heads: int, qkv_dim: int, out_dim: int,
+                         in_dim: int, dtype=jnp.float32) -> dict:
+  """`MultiHeadDotProductAttention` parameters: query/key/value/out DenseGeneral trees."""
+  hd = qkv_dim // num_heads
+  ks = jax.random.split(key, 4)
+  lecun = jax.nn.initializers.lecun_normal()
+  tree = {}
+  for k, name in zip(ks[:3], ("query", "key", "value")):
+    w = lecun(k, (in_dim, qkv_dim), dtype).reshape(in_dim, num_heads, hd)
+    tree[name] = {"kernel": w, "bias": jnp.zeros((num_heads, hd), dtype)}
+  w = lecun(ks[3], (qkv_dim, out_dim), dtype).reshape(num_heads, hd, out_dim)
+  tree["out"] = {"kernel": w, "bias": jnp.zeros((out_dim,), dtype)}
+  return tree
+
+
+def joint_attention(tok: jnp.ndarray, embed_kernel: jnp.ndarray, embed_bias: jnp.ndarray,
+                    joint_embed: jnp.ndarray, attn: Mapping, scale: float) -> jnp.ndarray:
+  """Self-attention over joint tokens, with the token embedding folded into Q/K/V.
+
+  Args:
+    tok: (..., J, C) per-joint inputs (C = 3 exp-map values).
+    embed_kernel, embed_bias: the token Dense (C, D), (D,).
+    joint_embed: (J, D) learned joint embedding added to each token.
+    attn: `attention_param_tree` layout.
+    scale: multiplies the scores (1/sqrt(head width) or 1/sqrt(D)).
+
+  Returns:
+    (..., J, D_out) attention outputs.
+  """
+  h, hd = attn["query"]["bias"].shape
+  w = jnp.concatenate([attn[n]["kernel"].reshape(-1, h * hd) for n in ("query", "key", "value")], -1)
+  b = jnp.concatenate([attn[n]["bias"].reshape(h * hd) for n in ("query", "key", "value")], -1)
+  w_tok = embed_kernel @ w                                        # (C, 3QKV)
+  b_tok = (embed_bias + joint_embed) @ w + b                      # (J, 3QKV)
+  # A C = 3 contraction as a sum of broadcast products (fuses into one loop).
+  qkv = b_tok + sum(tok[..., c:c + 1] * w_tok[c] for c in range(tok.shape[-1]))
+  q, k, v = jnp.split(qkv, 3, axis=-1)
+  shp = q.shape[:-1] + (h, hd)
+  q, k, v = q.reshape(shp) * scale, k.reshape(shp), v.reshape(shp)
+  s = jnp.einsum("...ihd,...jhd->...hij", q, k)
+  p = jax.nn.softmax(s, axis=-1)
+  o = jnp.einsum("...hij,...jhd->...ihd", p, v)
+  wo = attn["out"]["kernel"].reshape(h * hd, -1)
+  return o.reshape(o.shape[:-2] + (h * hd,)) @ wo + attn["out"]["bias"]

@@ -1,0 +1,132 @@
+"""Run length, optimiser, train state and the jitted train step (paper sec. 4.2.3; docs/training.md)."""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+from flax.training import train_state
+
+from stylepred_jax.losses import motion_loss, mse_loss
+from stylepred_jax.rollout import rollout
+
+
+@dataclasses.dataclass(frozen=True)
+class RunLength:
+  """A run of `num_steps` updates in `num_epochs` epochs (docs/training.md "Epochs").
+
+  An epoch is always 1/num_epochs of the run: the lr decay and the
+  scheduled-sampling P are functions of the epoch, so a short budget run keeps
+  the paper's shape (P = 0 from 40/150 of the run on, lr ends at 0.98^149).
+  The sampler's pass over the training windows is a different thing (a
+  "data pass", `WindowSampler.steps_per_pass`).
+  """
+  num_steps: int
+  num_epochs: int
+
+  def __post_init__(self):
+    if self.num_steps < 1 or self.num_epochs < 1:
+      raise ValueError(f"RunLength needs num_steps, num_epochs >= 1, got {self}")
+    if self.num_steps * self.num_epochs >= 2**31:
+      raise ValueError(f"num_steps * num_epochs = {self.num_steps * self.num_epochs} overflows int32")
+
+  def epoch(self, step) -> jnp.ndarray:
+    """Completed epochs before the update of 0-based `step`: floor(step * E / S), exact in int32."""
+    return (jnp.asarray(step, jnp.int32) * self.num_epochs) // self.num_steps
+
+
+def learning_rate_schedule(tcfg, run: RunLength) -> optax.Schedule:
+  """lr * decay^epoch, staircase per epoch (paper sec. 4.2.3: 0.005, x0.98 per epoch)."""
+  lr0, decay = float(tcfg.learning_rate), float(tcfg.lr_decay_per_epoch)
+
+  def schedule(step):
+    return lr0 * decay ** run.epoch(step).astype(jnp.float32)
+  return schedule
+
+
+def make_optimizer(tcfg, run: RunLength) -> optax.GradientTransformation:
+  """Adam (or SGD) with the per-epoch decay; optional global-norm clipping (not in the paper)."""
+  parts = []
+  if tcfg.grad_clip and tcfg.grad_clip > 0:
+    parts.append(optax.clip_by_global_norm(tcfg.grad_clip))
+  lr = learning_rate_schedule(tcfg, run)
+  name = tcfg.optimizer
+  if name == "adam":
+    parts.append(optax.adam(lr))
+  elif name == "sgd":
+    parts.append(optax.sgd(lr))
+  else:
+    raise ValueError(f"config.train.optimizer={name!r}; expected 'adam' or 'sgd'")
+  return optax.chain(*parts)
+
+
+def teacher_probability(step, tcfg, run: RunLength):
+  """Scheduled sampling P(epoch) = clip(start - decay * epoch, floor, 1) (Bengio et al. 2015).
+
+  The paper: start 1, decay 0.025 per epoch, so P = 0 from epoch 40 of 150.
+  Sampling-based baselines (Martinez, TP-RNN) always feed their own
+  predictions: start 0.
+  """
+  epoch = run.epoch(step).astype(jnp.float32)
+  return jnp.clip(tcfg.teacher_start - tcfg.teacher_decay_per_epoch * epoch, tcfg.teacher_floor, 1.0)
+
+
+def create_train_state(model: nn.Module, rng: jax.Array, example_frames: jnp.ndarray,
+                       tx: optax.GradientTransformation) -> train_state.TrainState:
+  params = model.init({"params": rng, "latent": rng}, example_frames, train=False)["params"]
+  state = train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx)
+  # A concrete int32 step (not a weakly-typed Python int), so that the state
+  # returned by the first train_step has the same type and nothing retraces.
+  return state.replace(step=jnp.asarray(0, jnp.int32))
+
+
+def make_train_step(model: nn.Module, tcfg, run: RunLength, loss: str = "paper") -> Callable:
+  """`train_step(state, batch, rng) -> (state, metrics)`, jitted, state donated.
+
+  The K-step scheduled-sampling unroll is the shared `rollout` scan; `rng` is
+  the run's base key, folded with the step so a resumed run draws the same
+  numbers as an uninterrupted one. `loss`: "paper" (eq. 9-10) or "mse".
+  With `tcfg.on_nonfinite == "skip"` a non-finite loss or gradient leaves the
+  state unchanged (`jnp.where`, inside the step) and `metrics["skipped"]` is 1.
+  """
+  n = model.num_cond
+  weights = {k: float(tcfg.loss_weights[k]) for k in ("kl", "pre", "recon", "smooth")}
+  schedule = learning_rate_schedule(tcfg, run)
+  skip = tcfg.on_nonfinite == "skip"
+  if loss not in ("paper", "mse"):
+    raise ValueError(f"config.train.loss={loss!r}; expected 'paper' or 'mse'")
+
+  def train_step(state: train_state.TrainState, batch: dict[str, Any], rng: jax.Array):
+    frames = batch["frames"]
+    b, length, _ = frames.shape
+    k = length - n
+    rng = jax.random.fold_in(rng, state.step)
+    mask_rng, model_rng = jax.random.split(rng)
+    p_teacher = teacher_probability(state.step, tcfg, run)
+    mask = jax.random.bernoulli(mask_rng, p_teacher, (b, k))
+
+    def loss_fn(params):
+      preds, out = rollout(model, params, frames[:, :n], k, train=True, rng=model_rng,
+                           teacher=frames[:, n:], teacher_mask=mask,
+                           stop_feedback_grad=not tcfg.backprop_through_feedback)
+      if loss == "mse":
+        return mse_loss(preds, frames[:, n:])
+      return motion_loss(dict(out, pred=preds), frames, n, weights)
+
+    (value, terms), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
+    grad_norm = optax.tree.norm(grads)
+    new_state = state.apply_gradients(grads=grads)
+    metrics = dict(terms, loss=value, grad_norm=grad_norm, learning_rate=schedule(state.step),
+                   p_teacher=p_teacher)
+    if skip:
+      ok = jnp.isfinite(value) & jnp.isfinite(grad_norm)
+      new_state = jax.tree_util.tree_map(lambda a, b: jnp.where(ok, a, b), new_state,
+                                         state.replace(step=state.step + 1))
+      metrics["skipped"] = 1 - ok.astype(jnp.int32)
+    metrics["param_norm"] = optax.tree.norm(new_state.params)
+    return new_state, metrics
+
+  return jax.jit(train_step, donate_argnums=(0,))

@@ -1,0 +1,115 @@
+"""A workdir's record is the contract (docs/workdir.md).
+
+  WORKDIR/config.json     the resolved config of the first run
+  WORKDIR/split.json      which clip is in which split (written by train, checked by evaluate)
+  WORKDIR/metrics.jsonl   one record per logged step
+  WORKDIR/checkpoints/    orbax; each checkpoint's metadata holds the config,
+                          the normaliser and the layouts, so the workdir alone
+                          is enough to evaluate, predict and resume
+  WORKDIR/eval/           results.{json,md,csv}, errors.npz
+
+A later run compares its config with `config.json` before it touches
+anything. `model.*`, `data.*` (except paths) and `seed` may never change;
+`train.*` may with `--config.allow_config_change=True`; `eval.*` and the
+logging/checkpoint cadence are free.
+"""
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Mapping
+
+from stylepred_jax import io_util
+from stylepred_jax.errors import ConfigError
+
+FREE_PREFIXES = ("eval.",)
+FREE_KEYS = {"allow_config_change", "data.root", "data.cache_dir", "train.log_every",
+             "train.checkpoint_every", "train.max_to_keep", "train.val_every"}
+NEVER_PREFIXES = ("model.", "data.", "seed")
+
+
+def flatten(d: Mapping, prefix: str = "") -> dict[str, Any]:
+  out = {}
+  for k, v in d.items():
+    key = f"{prefix}{k}"
+    if isinstance(v, Mapping):
+      out.update(flatten(v, key + "."))
+    else:
+      out[key] = list(v) if isinstance(v, tuple) else v
+  return out
+
+
+def config_dict(config) -> dict:
+  """The resolved config as plain JSON data (tuples become lists)."""
+  return json.loads(config.to_json_best_effort())
+
+
+def ensure_workdir(workdir: str) -> None:
+  if os.path.exists(workdir) and not os.path.isdir(workdir):
+    raise ConfigError(f"--workdir={workdir} exists and is not a directory")
+  os.makedirs(workdir, exist_ok=True)
+
+
+def config_diff(old: Mapping, new: Mapping) -> list[tuple[str, Any, Any]]:
+  a, b = flatten(old), flatten(new)
+  return [(k, a.get(k, "<absent>"), b.get(k, "<absent>")) for k in sorted(set(a) | set(b))
+          if a.get(k, "<absent>") != b.get(k, "<absent>")]
+
+
+def check_config(config, workdir: str, writing: bool) -> dict:
+  """Compare `config` with WORKDIR/config.json; write it on the first run (when `writing`).
+
+  Raises ConfigError listing every differing key with both values when a
+  key that may not change differs. Returns the record in force.
+  """
+  path = os.path.join(workdir, "config.json")
+  new = config_dict(config)
+  if not os.path.exists(path):
+    if writing:
+      io_util.atomic_write_json(path, new)
+    return new
+  try:
+    old = io_util.read_json(path)
+  except (OSError, ValueError) as e:
+    raise ConfigError(f"{path}: unreadable workdir record ({e})") from None
+  diff = [d for d in config_diff(old, new)
+          if d[0] not in FREE_KEYS and not d[0].startswith(FREE_PREFIXES)]
+  allow = bool(config.allow_config_change)
+  bad = [d for d in diff if d[0].startswith(NEVER_PREFIXES) or not allow]
+  if bad:
+    lines = [f"  config.{k}: {json.dumps(a)} in {path}, {json.dumps(b)} now" for k, a, b in bad]
+    hint = ("" if any(k.startswith(NEVER_PREFIXES) for k, _, _ in bad)
+            else "\n  (train.* keys may change with --config.allow_config_change=True)")
+    raise ConfigError(f"--workdir={workdir} was made with another config:\n" + "\n".join(lines)
+                      + hint)
+  if diff and writing:
+    io_util.atomic_write_json(path, new)
+  return new
+
+
+def split_record(dataset) -> dict:
+  return {"dataset": dataset.name, "labels": list(dataset.label_names),
+          "splits": {k: [{"clip": n, "label": dataset.label_names[l]}
+                         for n, l in zip(dataset.names[k], dataset.labels[k])]
+                     for k in dataset.names}}
+
+
+def check_split(dataset, workdir: str, writing: bool) -> str:
+  """WORKDIR/split.json: written once (by training), then only compared."""
+  path = os.path.join(workdir, "split.json")
+  rec = io_util.to_strict_json(split_record(dataset))[0]
+  if not os.path.exists(path):
+    if writing:
+      io_util.atomic_write_json(path, rec)
+    return path
+  old = io_util.read_json(path)
+  if old != rec:
+    for k in rec["splits"]:
+      a = {x["clip"] for x in old.get("splits", {}).get(k, [])}
+      b = {x["clip"] for x in rec["splits"][k]}
+      if a != b:
+        raise ConfigError(f"{path}: the {k!r} split differs from the data now "
+                          f"({len(a - b)} clips only in the record, {len(b - a)} only in the data, "
+                          f"e.g. {sorted(a ^ b)[:3]}); the workdir was trained on other data")
+    raise ConfigError(f"{path}: the split record differs from the data now (labels or dataset)")
+  return path

@@ -1,0 +1,113 @@
+"""Every fast path equals its plain formulation (docs/performance.md)."""
+import chex
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from stylepred_jax.configs.base import get_base_config
+from stylepred_jax.layout import paper_layout
+from stylepred_jax.models import build_model, kernels
+from stylepred_jax.models import stylepred as sp
+from stylepred_jax.rollout import make_predict_fn, rollout
+
+LAYOUT = paper_layout([f"j{i}" for i in range(25)])
+
+
+def _max_err(a, b):
+  """Largest leafwise max|x - y| / max(1, max|x|): absolute below 1, relative to the leaf's
+  scale above (gradients summed over many tokens reach ~1e2, where float32 rounding is ~1e-5)."""
+  return max(float(jnp.max(jnp.abs(x - y)) / jnp.maximum(1.0, jnp.max(jnp.abs(x)))) for x, y in
+             zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 6])
+def test_interleaved_lstms_equal_flax_rnn(n):
+  """Zero-state first step, lock-step batched recurrent matmul == two nn.RNN(OptimizedLSTMCell)."""
+  hid = 48
+  x = jax.random.normal(jax.random.PRNGKey(0), (4, n, 6))
+
+  class Plain(nn.Module):
+    @nn.compact
+    def __call__(self, x):
+      outs = [nn.RNN(nn.OptimizedLSTMCell(hid))(s)[:, -1] for s in (x[:, 0::2], x[:, 1::2])]
+      return jnp.concatenate(outs, -1)
+
+  params = Plain().init(jax.random.PRNGKey(1), x)["params"]
+  # Random (not zero) biases so every term is exercised.
+  params = jax.tree_util.tree_map(lambda p: p + 0.1 * jax.random.normal(jax.random.PRNGKey(2), p.shape),
+                                  params)
+  plain = lambda p, x: Plain().apply({"params": p}, x)
+  fast = lambda p, x: kernels.interleaved_lstms(x, p["OptimizedLSTMCell_0"], p["OptimizedLSTMCell_1"])
+  assert _max_err(plain(params, x), fast(params, x)) < 1e-5
+  loss = lambda f: (lambda p, x: jnp.sum(jnp.sin(f(p, x))))
+  gp = jax.grad(loss(plain), argnums=(0, 1))(params, x)
+  gf = jax.grad(loss(fast), argnums=(0, 1))(params, x)
+  assert _max_err(gp, gf) < 1e-5
+
+
+@pytest.mark.parametrize("scale", ["head", "model"])
+def test_joint_attention_equals_flax_attention(scale):
+  """Folded embedding + QKV and the einsum attention == Dense + MultiHeadDotProductAttention."""
+  frames = jax.random.normal(jax.random.PRNGKey(0), (3, 5, LAYOUT.dim))
+  plain = sp.StyleEncoder(LAYOUT, scale=scale, kernels="plain")
+  fast = sp.StyleEncoder(LAYOUT, scale=scale, kernels="fast")
+  params = plain.init(jax.random.PRNGKey(1), frames)["params"]
+  params = jax.tree_util.tree_map(lambda p: p + 0.1 * jax.random.normal(jax.random.PRNGKey(2), p.shape),
+                                  params)
+  f = lambda m: (lambda p, x: m.apply({"params": p}, x))
+  assert jax.tree_util.tree_structure(params) == jax.tree_util.tree_structure(
+      fast.init(jax.random.PRNGKey(1), frames)["params"])
+  assert _max_err(f(plain)(params, frames), f(fast)(params, frames)) < 1e-5
+  g = lambda m: jax.grad(lambda p, x: jnp.sum(jnp.sin(f(m)(p, x))), argnums=(0, 1))(params, frames)
+  assert _max_err(g(plain), g(fast)) < 1e-5
+
+
+def _models(**over):
+  cfg = get_base_config()
+  cfg.model.lstm_hidden = 32
+  for k, v in over.items():
+    cfg.model[k] = v
+  fast = build_model(cfg.model, LAYOUT)
+  cfg.model.kernels = "plain"
+  return fast, build_model(cfg.model, LAYOUT)
+
+
+@pytest.mark.parametrize("over", [{}, {"encoder": "fc", "latent": "gaussian"}, {"style_encoder": False}])
+def test_model_fast_equals_plain_and_loads_plain_params(over):
+  fast, plain = _models(**over)
+  x = jax.random.normal(jax.random.PRNGKey(0), (4, 5, LAYOUT.dim))
+  params = plain.init(jax.random.PRNGKey(1), x)["params"]        # a checkpoint of the plain model
+  a, b = plain.apply({"params": params}, x), fast.apply({"params": params}, x)
+  assert _max_err(a, b) < 1e-5
+
+
+def test_cached_rollout_equals_window_rollout_and_gradients():
+  """The frame cache in the carry (one new frame encoded per step) == re-encoding each window."""
+  fast, _ = _models()
+  window = fast.clone(stateful=False)                    # the plain window-model rollout
+  seed = jax.random.normal(jax.random.PRNGKey(0), (3, 7, LAYOUT.dim))
+  teacher = jax.random.normal(jax.random.PRNGKey(1), (3, 6, LAYOUT.dim))
+  mask = jax.random.bernoulli(jax.random.PRNGKey(2), 0.5, (3, 6))
+  params = fast.init(jax.random.PRNGKey(3), seed[:, :5])["params"]
+
+  def run(m, p, train):
+    preds, aux = rollout(m, p, seed, 6, train=train, rng=jax.random.PRNGKey(4),
+                         teacher=teacher, teacher_mask=mask)
+    return preds, aux["recon"], aux["kl"], aux["last"]
+  for train in (False, True):
+    assert _max_err(run(fast, params, train), run(window, params, train)) < 1e-5
+  g = lambda m: jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0])))(params)
+  assert _max_err(g(fast), g(window)) < 1e-5
+
+
+def test_predict_fn_traces_once():
+  fast, _ = _models()
+  params = fast.init(jax.random.PRNGKey(0), jnp.zeros((1, 5, LAYOUT.dim)))["params"]
+  predict = make_predict_fn(fast)
+  traced = chex.assert_max_traces(n=1)(lambda p, s: rollout(fast, p, s, 4)[0])
+  jitted = jax.jit(traced)
+  for i in range(3):
+    s = jax.random.normal(jax.random.PRNGKey(i), (2, 5, LAYOUT.dim))
+    np.testing.assert_allclose(jitted(params, s), predict(params, s, 4), atol=1e-6)
