@@ -1,6 +1,7 @@
 """Shared pieces of the absl mains: config flag, logging, one-line project errors."""
 from __future__ import annotations
 
+import re
 import sys
 
 from absl import app, flags, logging
@@ -27,6 +28,23 @@ def print_config(config) -> None:
   print(describe.annotated(config))
 
 
+def _parse_flags(argv):
+  """Flag parsing whose errors (a misspelled --config.key, a bad value) print as one short
+  message, the useful part ("Did you mean ...") first, instead of a chained traceback."""
+  try:
+    return FLAGS(argv)
+  except Exception as e:  # noqa: BLE001 - absl and ml_collections raise many types here
+    msgs, cur = [], e
+    while cur is not None:
+      msgs.append(str(cur).strip())
+      cur = cur.__cause__ or cur.__context__
+    hint = next((re.search(r'Did you mean "[^"]+" instead of "[^"]+"\?', m) for m in msgs
+                 if "Did you mean" in m), None)
+    detail = hint.group(0) if hint else (msgs[-1] or type(e).__name__).splitlines()[0]
+    sys.stderr.write(f"error: {detail}\n  (while parsing flags; see --helpfull)\n")
+    sys.exit(2)
+
+
 def run_main(body) -> None:
   """app.run(body) where project errors print as one line and exit 1."""
   def main(argv):
@@ -43,4 +61,4 @@ def run_main(body) -> None:
     except StylePredError as e:
       logging.error("%s: %s", type(e).__name__, e)
       sys.exit(1)
-  app.run(main)
+  app.run(main, flags_parser=_parse_flags)

@@ -11,6 +11,7 @@ import os
 from typing import Any
 
 import jax
+import numpy as np
 import orbax.checkpoint as ocp
 
 from stylepred_jax.errors import ConfigError
@@ -34,6 +35,10 @@ class Checkpointer:
   def save(self, step: int, state: Any, rng: jax.Array, meta: dict) -> None:
     # `rng` is a raw uint32 key (jax.random.PRNGKey), stored as an array.
     tree = {"params": state.params, "opt_state": state.opt_state, "step": state.step, "rng": rng}
+    if jax.process_count() > 1:
+      # The state is replicated: every process holds it whole. Save host copies, so
+      # the checkpoint has the same layout whatever the number of processes.
+      tree = jax.tree_util.tree_map(lambda x: np.asarray(x.addressable_data(0)), tree)
     self._mngr.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(tree),
                                                   meta=ocp.args.JsonSave(meta)))
     self._mngr.wait_until_finished()

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from absl import logging
 
-from stylepred_jax import io_util, workdir as wd
+from stylepred_jax import io_util, parallel, workdir as wd
 from stylepred_jax.checkpoint import Checkpointer
 from stylepred_jax.config_check import validate
 from stylepred_jax.data import build_dataset
@@ -82,8 +82,9 @@ def setup(config, workdir: str | None = None) -> Experiment:
     logging.warning(msg)
   for split in ("train", "test"):
     if not dataset.clips[split]:
+      where = config.data.root if "root" in config.data else "(generated)"
       raise DataFileError(f"dataset {dataset.name!r}: the {split!r} split has no clips "
-                          f"(config.data.root={config.data.get('root', '')!r})")
+                          f"under {where} ({len(dataset.missing_files)} expected files not found)")
   if config.data.label_one_hot:
     dataset = with_label_one_hot(dataset)
   meta = checkpoint_meta(workdir)
@@ -198,8 +199,10 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None,
   """
   c = exp.config
   wd.ensure_workdir(workdir)
-  wd.check_config(c, workdir, writing=True)
-  wd.check_split(exp.dataset, workdir, writing=True)
+  wd.check_config(c, workdir, writing=parallel.is_writer())
+  wd.check_split(exp.dataset, workdir, writing=parallel.is_writer())
+  mesh = parallel.make_mesh(c.mesh.data)
+  parallel.check_divides(int(c.train.batch_size), mesh)
   sampler = make_sampler(exp)
   run = run_length(c, sampler.steps_per_pass)
   tx = make_optimizer(c.train, run)
@@ -219,23 +222,28 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None,
     if best is not None and best.latest_step() is not None:
       best_val = float(best.read_meta()["val_error"])
     logging.info("resumed from %s at step %d", ckpt.directory, start)
+  state = jax.device_put(state, parallel.replicated(mesh))
+  run_rng = jax.device_put(run_rng, parallel.replicated(mesh))
+  logging.info("%s", parallel.describe(mesh))
   num_params = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
   logging.info("model %s: %d parameters; %d training windows (%d steps per data pass); "
                "%d steps in %d epochs of %.1f steps; K=%d, batch %d, loss %s",
                c.model.name, num_params, sampler.num_windows, sampler.steps_per_pass, run.num_steps,
                run.num_epochs, run.num_steps / run.num_epochs, int(c.train.unroll),
                int(c.train.batch_size), resolve_loss(c))
-  train_step = make_train_step(exp.model, c.train, run, loss=resolve_loss(c))
+  train_step = make_train_step(exp.model, c.train, run, loss=resolve_loss(c), mesh=mesh)
   validator = Validator(exp) if int(c.train.val_every) > 0 else None
+  if stop_after is None and int(c.train.stop_after) > 0:
+    stop_after = int(c.train.stop_after)
   end = run.num_steps if stop_after is None else min(run.num_steps, stop_after)
   log_every, ckpt_every = int(c.train.log_every), int(c.train.checkpoint_every)
-  mlog = MetricsLog(workdir, start)
+  mlog = MetricsLog(workdir, start) if parallel.is_writer() else None
   meta_static = describe(exp)
   t0, s0, skipped = time.time(), start, 0
   batches = sampler.iterate(start)
   try:
     for step in range(start, end):
-      batch = next(batches)
+      batch = parallel.put_batch(parallel.process_slice(next(batches)), mesh)
       state, m = train_step(state, batch, run_rng)
       done = step + 1
       loss = float(m["loss"])                                   # syncs: one scalar per step
@@ -253,7 +261,7 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None,
         mh = jax.device_get(m)
         rate = (done - s0) / max(time.time() - t0, 1e-9)
         rec = {"step": done, **{k: float(v) for k, v in mh.items()}, "steps_per_s": rate,
-               "skipped_total": skipped, "num_devices": jax.device_count()}
+               "skipped_total": skipped, "num_devices": int(mesh.devices.size)}
         terms = "  ".join(f"{k[2:]} {float(v):.4f}" for k, v in sorted(mh.items()) if k.startswith("l_"))
         logging.info("step %d/%d  loss %.4f (%s)  |g| %.3f  P %.3f  lr %.2e  %.2f steps/s  ETA %s%s",
                      done, run.num_steps, rec["loss"], terms, rec["grad_norm"], rec["p_teacher"],
@@ -267,7 +275,7 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None,
           best_val = val
           best.save(done, state, run_rng, {**meta_static, "val_error": val,
                                            "data": {"next_step": done, "seed": int(c.seed)}})
-      if rec is not None:
+      if rec is not None and mlog is not None:
         mlog.write(rec)
       if done % ckpt_every == 0 or done == end:
         if not _finite_tree(state.params):
@@ -278,11 +286,13 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None,
       if on_step is not None:
         on_step(done)
   finally:
-    mlog.close()
+    if mlog is not None:
+      mlog.close()
     ckpt.close()
     if best is not None:
       best.close()
-    _add_train_time(workdir, time.time() - t0, int(state.step) - s0)
+    if parallel.is_writer():
+      _add_train_time(workdir, time.time() - t0, int(state.step) - s0)
   return state
 
 
@@ -331,10 +341,11 @@ def restore_params(exp: Experiment, workdir: str) -> tuple[Any, dict]:
 
 def evaluation_methods(exp: Experiment, params) -> dict[str, tuple[Callable, Any]]:
   c = exp.config
+  mesh = parallel.make_mesh(c.mesh.data)
   methods = {}
   if c.model.name != "zero_velocity":
-    methods[c.model.name] = (make_predict_fn(exp.model), params if params is not None else {})
-  methods["zero_velocity"] = (make_predict_fn(ZeroVelocity(exp.layout)), {})
+    methods[c.model.name] = (make_predict_fn(exp.model, mesh), params if params is not None else {})
+  methods["zero_velocity"] = (make_predict_fn(ZeroVelocity(exp.layout), mesh), {})
   return methods
 
 
@@ -357,8 +368,9 @@ def evaluate(exp: Experiment, workdir: str, params=None, checkpoint: dict | None
          "unit": report.UNIT, "methods": list(evaluation_methods(exp, params)),
          "checkpoint": checkpoint, "missing_files": list(exp.dataset.missing_files),
          "sets": sets_json, "eval_seconds": time.time() - t}
-  paths = report.write_results(res, arrays, workdir)
-  logging.info("evaluation took %.1fs; wrote %s", res["eval_seconds"], ", ".join(paths.values()))
+  if parallel.is_writer():
+    paths = report.write_results(res, arrays, workdir)
+    logging.info("evaluation took %.1fs; wrote %s", res["eval_seconds"], ", ".join(paths.values()))
   return res
 
 
@@ -372,7 +384,8 @@ def train_and_evaluate(config, workdir: str) -> dict:
     if config.train.select == "last":
       params, checkpoint = state.params, {"step": int(state.step), "selected_by": "last"}
   res = evaluate(exp, workdir, params, checkpoint)
-  print(report_markdown(res))
+  if parallel.is_writer():
+    print(report_markdown(res))
   return res
 
 

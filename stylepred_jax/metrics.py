@@ -121,3 +121,28 @@ def paired_summary(errors_a: np.ndarray, errors_b: np.ndarray, frames: tuple[int
   s = summarize(a - b, frames, clusters, seed)
   s["excludes_zero"] = [bool(lo is not None and (lo > 0 or hi < 0)) for lo, hi in s["ci95"]]
   return s
+
+
+def npss(pred: np.ndarray, gt: np.ndarray) -> float:
+  """Normalized Power Spectrum Similarity (Gopalakrishnan et al., CVPR 2019).
+
+  (S, T, D) Euler angles of predictions and ground truth. Per (sequence,
+  dimension): the power is the squared real part of the FFT over time, each
+  spectrum is normalised to sum 1 (an all-zero spectrum stays 0), cumulated
+  over frequency, and the EMD is the L1 distance of the two cumulative
+  sums. NPSS is the mean EMD weighted by the ground truth's total power.
+  Lower is better; 0 for identical spectra.
+  """
+  pred, gt = np.asarray(pred, np.float64), np.asarray(gt, np.float64)
+  if pred.shape != gt.shape or pred.ndim != 3:
+    raise ValueError(f"npss: expected two (S, T, D) arrays of one shape, got {pred.shape}, {gt.shape}")
+  p_pow = np.real(np.fft.fft(pred, axis=1)) ** 2
+  g_pow = np.real(np.fft.fft(gt, axis=1)) ** 2
+  p_tot, g_tot = p_pow.sum(1, keepdims=True), g_pow.sum(1, keepdims=True)
+  p_norm = np.divide(p_pow, p_tot, out=np.zeros_like(p_pow), where=p_tot > 0)
+  g_norm = np.divide(g_pow, g_tot, out=np.zeros_like(g_pow), where=g_tot > 0)
+  emd = np.abs(np.cumsum(p_norm, 1) - np.cumsum(g_norm, 1)).sum(1)          # (S, D)
+  w = g_tot[:, 0]
+  if w.sum() <= 0:
+    return 0.0
+  return float((emd * w).sum() / w.sum())

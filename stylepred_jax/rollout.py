@@ -27,6 +27,7 @@ import chex
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 @runtime_checkable
@@ -124,11 +125,32 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
   return jnp.swapaxes(preds, 0, 1), jax.tree_util.tree_map(swap, aux)
 
 
-def make_predict_fn(model: nn.Module) -> Callable:
-  """Jitted `predict(params, seed_frames, horizon) -> (B, horizon, D)` (deterministic)."""
+def make_predict_fn(model: nn.Module, mesh=None) -> Callable:
+  """Jitted `predict(params, seed_frames, horizon) -> (B, horizon, D)` (deterministic).
+
+  With a `mesh` the batch is padded to a multiple of the device count and
+  sharded over the "data" axis; params are replicated.
+  """
 
   @functools.partial(jax.jit, static_argnames=("horizon",))
   def predict(params, seed_frames, horizon: int):
     preds, _ = rollout(model, params, seed_frames, horizon)
     return preds
-  return predict
+  if mesh is None or mesh.devices.size == 1:
+    return predict
+  from stylepred_jax.parallel import batch_sharded, replicated
+  n = mesh.devices.size
+
+  def sharded(params, seed_frames, horizon: int):
+    b = seed_frames.shape[0]
+    pad = (-b) % n
+    if pad:
+      seed_frames = jnp.concatenate([seed_frames, jnp.repeat(seed_frames[-1:], pad, 0)], 0)
+    seeds = (jax.device_put(seed_frames, batch_sharded(mesh)) if jax.process_count() == 1 else
+             jax.make_array_from_process_local_data(batch_sharded(mesh), np.asarray(seed_frames),
+                                                    (seed_frames.shape[0],) + seed_frames.shape[1:]))
+    out = predict(jax.device_put(params, replicated(mesh)), seeds, horizon)
+    if jax.process_count() > 1:                 # every process gets the whole prediction
+      out = jax.jit(lambda x: x, out_shardings=replicated(mesh))(out).addressable_data(0)
+    return out[:b]
+  return sharded

@@ -83,7 +83,8 @@ def create_train_state(model: nn.Module, rng: jax.Array, example_frames: jnp.nda
   return state.replace(step=jnp.asarray(0, jnp.int32))
 
 
-def make_train_step(model: nn.Module, tcfg, run: RunLength, loss: str = "paper") -> Callable:
+def make_train_step(model: nn.Module, tcfg, run: RunLength, loss: str = "paper",
+                    mesh=None) -> Callable:
   """`train_step(state, batch, rng) -> (state, metrics)`, jitted, state donated.
 
   The K-step scheduled-sampling unroll is the shared `rollout` scan; `rng` is
@@ -91,6 +92,8 @@ def make_train_step(model: nn.Module, tcfg, run: RunLength, loss: str = "paper")
   numbers as an uninterrupted one. `loss`: "paper" (eq. 9-10) or "mse".
   With `tcfg.on_nonfinite == "skip"` a non-finite loss or gradient leaves the
   state unchanged (`jnp.where`, inside the step) and `metrics["skipped"]` is 1.
+  With a `mesh` (`stylepred_jax.parallel`) the same function is jitted with the
+  state replicated and the batch sharded over the "data" axis.
   """
   n = model.num_cond
   weights = {k: float(tcfg.loss_weights[k]) for k in ("kl", "pre", "recon", "smooth")}
@@ -129,4 +132,9 @@ def make_train_step(model: nn.Module, tcfg, run: RunLength, loss: str = "paper")
     metrics["param_norm"] = optax.tree.norm(new_state.params)
     return new_state, metrics
 
-  return jax.jit(train_step, donate_argnums=(0,))
+  if mesh is None:
+    return jax.jit(train_step, donate_argnums=(0,))
+  from stylepred_jax.parallel import batch_sharded, replicated
+  rep, data = replicated(mesh), batch_sharded(mesh)
+  return jax.jit(train_step, donate_argnums=(0,), in_shardings=(rep, data, rep),
+                 out_shardings=(rep, rep))

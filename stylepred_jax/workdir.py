@@ -10,8 +10,8 @@
 
 A later run compares its config with `config.json` before it touches
 anything. `model.*`, `data.*` (except paths) and `seed` may never change;
-`train.*` may with `--config.allow_config_change=True`; `eval.*` and the
-logging/checkpoint cadence are free.
+`train.*` may with `--config.allow_config_change=True`; `eval.*`, `mesh.*`,
+`train.stop_after` and the logging/checkpoint cadence are free.
 """
 from __future__ import annotations
 
@@ -22,9 +22,9 @@ from typing import Any, Mapping
 from stylepred_jax import io_util
 from stylepred_jax.errors import ConfigError
 
-FREE_PREFIXES = ("eval.",)
+FREE_PREFIXES = ("eval.", "mesh.")
 FREE_KEYS = {"allow_config_change", "data.root", "data.cache_dir", "train.log_every",
-             "train.checkpoint_every", "train.max_to_keep", "train.val_every"}
+             "train.checkpoint_every", "train.max_to_keep", "train.val_every", "train.stop_after"}
 NEVER_PREFIXES = ("model.", "data.", "seed")
 
 

@@ -1,5 +1,6 @@
 import os
 import pathlib
+import sys
 
 import jax
 import pytest
@@ -7,6 +8,7 @@ import pytest
 jax.config.update("jax_platforms", "cpu")
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # tests/mutants.py
 SHARED_DATA = pathlib.Path(os.environ.get("STYLEPRED_SHARED_DATA", ROOT.parent / "shared" / "data"))
 
 

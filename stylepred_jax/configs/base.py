@@ -56,6 +56,7 @@ def get_base_config() -> ml_collections.ConfigDict:
   t.unroll = 10                   # K unrolled (scheduled-sampling) steps per training window
   t.num_epochs = 150              # epochs of the run: lr and P schedules count these
   t.num_steps = 0                 # > 0: the run's length in steps (an epoch is num_steps / num_epochs)
+  t.stop_after = 0                # > 0: stop at this global step; the schedules still span the run
   t.steps_per_epoch = 0           # with num_steps = 0: steps of one epoch (0: one data pass)
   t.learning_rate = 5e-3
   t.lr_decay_per_epoch = 0.98
@@ -75,6 +76,9 @@ def get_base_config() -> ml_collections.ConfigDict:
   t.log_every = 100
   t.checkpoint_every = 1000
   t.max_to_keep = 3
+
+  c.mesh = ml_collections.ConfigDict()
+  c.mesh.data = 0                 # devices on the data axis; 0: all local devices (docs/scaling.md)
 
   e = c.eval = ml_collections.ConfigDict()
   e.protocol = "labelled"         # labelled (per style/label) | srnn (Martinez H3.6M windows)

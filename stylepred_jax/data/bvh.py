@@ -9,8 +9,6 @@ read -> write -> read is exact.
 """
 from __future__ import annotations
 
-from stylepred_jax.errors import DataFileError
-
 import dataclasses
 import os
 from typing import Sequence
@@ -18,7 +16,8 @@ from typing import Sequence
 import numpy as np
 
 from stylepred_jax import rotations
-from stylepred_jax.data.textparse import is_number
+from stylepred_jax.errors import DataFileError
+from stylepred_jax.data.textparse import MAX_ABS_VALUE, is_count, is_number, parse_floats
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -150,18 +149,26 @@ class _Lines:
 def _floats(lines: _Lines, lineno: int, toks: Sequence[str], n: int, what: str) -> np.ndarray:
   if len(toks) != n:
     raise lines.err(lineno, f"expected {n} numbers for {what}, found {len(toks)}")
-  try:
-    vals = np.array([float(t) for t in toks])
-  except ValueError:
+  vals = parse_floats(toks)
+  if vals is None:
     bad = next(t for t in toks if not is_number(t))
-    raise lines.err(lineno, f"non-numeric value {bad!r} in {what}") from None
+    raise lines.err(lineno, f"non-numeric value {bad!r} in {what}")
+  vals = np.asarray(vals)
   if not np.all(np.isfinite(vals)):
     raise lines.err(lineno, f"NaN or Inf in {what}")
+  if np.any(np.abs(vals) >= MAX_ABS_VALUE):
+    raise lines.err(lineno, f"value {float(vals[np.abs(vals) >= MAX_ABS_VALUE][0])!r} in {what} is "
+                    f"beyond the sanity bound |x| < {MAX_ABS_VALUE:g}")
   return vals
 
 
-def _parse_joint(lines: _Lines, name: str, parent: int, m: dict) -> None:
+MAX_DEPTH = 200          # joint nesting; real skeletons are < 30 deep
+
+
+def _parse_joint(lines: _Lines, name: str, parent: int, m: dict, depth: int = 0) -> None:
   ln, toks = lines.next("'{'")
+  if depth > MAX_DEPTH:
+    raise lines.err(ln, f"joints nested more than {MAX_DEPTH} deep")
   if toks != ["{"]:
     raise lines.err(ln, f"expected '{{' after joint {name!r}, found {' '.join(toks)!r}")
   idx = len(m["names"])
@@ -177,7 +184,7 @@ def _parse_joint(lines: _Lines, name: str, parent: int, m: dict) -> None:
       m["offsets"][idx] = _floats(lines, ln, toks[1:], 3, "OFFSET")
       seen_offset = True
     elif key == "CHANNELS":
-      if len(toks) < 2 or not toks[1].isdigit():
+      if len(toks) < 2 or not is_count(toks[1]):
         raise lines.err(ln, "expected 'CHANNELS <count> <names...>'")
       n = int(toks[1])
       chans = tuple(toks[2:])
@@ -195,7 +202,7 @@ def _parse_joint(lines: _Lines, name: str, parent: int, m: dict) -> None:
     elif key == "JOINT":
       if len(toks) < 2:
         raise lines.err(ln, "JOINT without a name")
-      _parse_joint(lines, " ".join(toks[1:]), idx, m)
+      _parse_joint(lines, " ".join(toks[1:]), idx, m, depth + 1)
     elif key == "End" and len(toks) >= 2 and toks[1] == "Site":
       ln2, t2 = lines.next("'{' after End Site")
       if t2 != ["{"]:
@@ -236,15 +243,15 @@ def parse(text: str, path: str = "<string>") -> BVHMotion:
   if toks != ["MOTION"]:
     raise lines.err(ln, f"expected 'MOTION', found {' '.join(toks)!r}")
   ln, toks = lines.next("'Frames: <n>'")
-  if len(toks) != 2 or toks[0] != "Frames:" or not toks[1].isdigit():
+  if len(toks) != 2 or toks[0] != "Frames:" or not is_count(toks[1]):
     raise lines.err(ln, f"expected 'Frames: <count>', found {' '.join(toks)!r}")
   num_frames = int(toks[1])
   ln, toks = lines.next("'Frame Time: <seconds>'")
   if len(toks) != 3 or toks[:2] != ["Frame", "Time:"]:
     raise lines.err(ln, f"expected 'Frame Time: <seconds>', found {' '.join(toks)!r}")
   frame_time = float(_floats(lines, ln, toks[2:], 1, "Frame Time")[0])
-  if frame_time <= 0:
-    raise lines.err(ln, f"Frame Time must be > 0, got {frame_time}")
+  if not 1e-4 < frame_time <= 1.0:
+    raise lines.err(ln, f"Frame Time must be in (1e-4, 1] seconds, got {frame_time}")
   nch = sum(len(c) for c in m["channels"])
   rows = lines.items[lines.pos:]
   if len(rows) != num_frames:
@@ -261,11 +268,22 @@ def parse(text: str, path: str = "<string>") -> BVHMotion:
 def read(path: str | os.PathLike) -> BVHMotion:
   path = os.fspath(path)
   try:
-    with open(path, "r", encoding="utf-8-sig", newline=None) as f:
-      text = f.read()
+    with open(path, "rb") as f:
+      raw = f.read()
   except FileNotFoundError:
     raise BVHError(f"{path}: file not found") from None
-  return parse(text, path)
+  except OSError as e:
+    raise BVHError(f"{path}: cannot read ({e.strerror})") from None
+  try:
+    text = raw.decode("utf-8-sig")
+  except UnicodeDecodeError as e:
+    line = raw[:e.start].count(b"\n") + 1
+    raise BVHError(f"{path}, line {line}: not UTF-8/ASCII text (byte {raw[e.start]:#04x} at "
+                   f"offset {e.start})") from None
+  if "\x00" in text:
+    raise BVHError(f"{path}, line {text[:text.index(chr(0))].count(chr(10)) + 1}: NUL byte "
+                   f"(a binary or UTF-16 file?)")
+  return parse(text.replace("\r\n", "\n").replace("\r", "\n"), path)
 
 
 # ---------------------------------------------------------------------------- writing

@@ -9,18 +9,18 @@ velocity for the temporal encoder, and draws the field's test windows
 """
 from __future__ import annotations
 
-from stylepred_jax.errors import DataFileError
-
 import hashlib
 import os
 import pathlib
 from typing import Iterable
 
 import numpy as np
+from absl import logging
 
 from stylepred_jax.data.registry import register
-from stylepred_jax.data.textparse import is_number
+from stylepred_jax.data.textparse import MAX_ABS_VALUE, is_number, parse_floats
 from stylepred_jax.data.pipeline import MotionDataset, root_velocity
+from stylepred_jax.errors import DataFileError
 from stylepred_jax.layout import FrameLayout
 
 ACTIONS = ("walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning",
@@ -41,28 +41,37 @@ def parse_text(path: str | os.PathLike) -> np.ndarray:
   path = pathlib.Path(path)
   if not path.is_file():
     raise H36MFileError(f"{path}: file not found")
-  rows = []
-  with open(path, "r") as f:
-    for lineno, line in enumerate(f, 1):
-      line = line.strip()
-      if not line:
-        continue
-      vals = line.split(",")
-      if len(vals) != NUM_COLS:
-        raise H36MFileError(f"{path}, line {lineno}: expected {NUM_COLS} comma-separated "
-                            f"values, found {len(vals)}")
-      try:
-        rows.append([float(v) for v in vals])
-      except ValueError:
-        bad = next(v for v in vals if not is_number(v))
-        raise H36MFileError(f"{path}, line {lineno}: non-numeric value {bad!r}") from None
+  raw = path.read_bytes()
+  try:
+    text = raw.decode("ascii")
+  except UnicodeDecodeError as e:
+    line = raw[:e.start].count(b"\n") + 1
+    raise H36MFileError(f"{path}, line {line}: not ASCII text (byte {raw[e.start]:#04x} at "
+                        f"offset {e.start})") from None
+  rows, linenos = [], []
+  for lineno, line in enumerate(text.splitlines(), 1):
+    line = line.strip()
+    if not line:
+      continue
+    vals = [v.strip() for v in line.split(",")]
+    if len(vals) != NUM_COLS:
+      raise H36MFileError(f"{path}, line {lineno}: expected {NUM_COLS} comma-separated "
+                          f"values, found {len(vals)}")
+    nums = parse_floats(vals)
+    if nums is None:
+      bad = next(v for v in vals if not is_number(v))
+      raise H36MFileError(f"{path}, line {lineno}: non-numeric value {bad!r}")
+    rows.append(nums)
+    linenos.append(lineno)
   if not rows:
     raise H36MFileError(f"{path}: no frames")
-  arr = np.asarray(rows, np.float32)
-  if not np.all(np.isfinite(arr)):
-    lineno = int(np.flatnonzero(~np.isfinite(arr).all(1))[0]) + 1
-    raise H36MFileError(f"{path}, frame {lineno}: NaN or Inf value")
-  return arr
+  arr64 = np.asarray(rows, np.float64)
+  bad = ~np.isfinite(arr64).all(1) | (np.abs(arr64) >= MAX_ABS_VALUE).any(1)
+  if bad.any():
+    i = int(np.flatnonzero(bad)[0])
+    raise H36MFileError(f"{path}, line {linenos[i]}: NaN, Inf or a value beyond the sanity "
+                        f"bound |x| < {MAX_ABS_VALUE:g}")
+  return arr64.astype(np.float32)
 
 
 def default_cache_dir() -> str:
@@ -91,7 +100,13 @@ def load_file(path: str | os.PathLike, cache_dir: str | None = "") -> np.ndarray
   cache_dir = cache_dir or default_cache_dir()
   cp = _cache_path(path, cache_dir)
   if cp.is_file():
-    return np.load(cp, allow_pickle=False)
+    try:
+      arr = np.load(cp, allow_pickle=False)
+      if arr.ndim == 2 and arr.shape[1] == NUM_COLS and arr.dtype == np.float32 and np.isfinite(arr).all():
+        return arr
+    except (ValueError, OSError, EOFError):
+      pass
+    logging.warning("%s: corrupt cache file for %s; re-parsing", cp, path)
   arr = parse_text(path)
   os.makedirs(cache_dir, exist_ok=True)
   for stale in pathlib.Path(cache_dir).glob(f"{path.parent.name}_{path.stem}.*.npy"):

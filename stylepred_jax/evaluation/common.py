@@ -56,17 +56,20 @@ def predict_in_chunks(predict: Callable, params, seeds: np.ndarray, horizon: int
 
 def method_errors(predict: Callable, params, norm: Normalizer, layout: FrameLayout,
                   windows: np.ndarray, past: int, horizon: int, chunk: int,
-                  wrap: bool = False) -> np.ndarray:
+                  wrap: bool = False, with_npss: bool = False):
   """(S, past + horizon, D) raw windows -> (S, horizon) Euler errors of one method.
 
   Ground truth goes through normalise -> denormalise like the predictions, so
   dropped dimensions sit at their training mean on both sides (Martinez).
+  `with_npss=True` also returns the (S, horizon, E) Euler angles of
+  prediction and ground truth, for NPSS.
   """
   x = norm.normalize(windows)
   pred = predict_in_chunks(predict, params, x[:, :past], horizon, chunk)
-  pred_full = norm.denormalize(pred)
-  gt_full = norm.denormalize(x[:, past:past + horizon])
-  return np.asarray(metrics.euler_error(jnp.asarray(pred_full), jnp.asarray(gt_full), layout, wrap))
+  pe = metrics.to_euler(jnp.asarray(norm.denormalize(pred)), layout)
+  ge = metrics.to_euler(jnp.asarray(norm.denormalize(x[:, past:past + horizon])), layout)
+  err = np.asarray(metrics.euler_error_from_angles(pe, ge, wrap=wrap))
+  return (err, np.asarray(pe), np.asarray(ge)) if with_npss else err
 
 
 def scored_horizons(ws: WindowSet) -> tuple[list[int], tuple[int, ...]]:
@@ -74,14 +77,20 @@ def scored_horizons(ws: WindowSet) -> tuple[list[int], tuple[int, ...]]:
   return hms, metrics.horizon_frames(ws.fps, hms)
 
 
-def summaries(err: np.ndarray, ws: WindowSet, seed: int) -> dict[str, dict]:
-  """{label name: summary, ..., "average": summary} of one method's (S, T) errors."""
+def summaries(err: np.ndarray, ws: WindowSet, seed: int, angles=None) -> dict[str, dict]:
+  """{label name: summary, ..., "average": summary} of one method's (S, T) errors.
+
+  With `angles = (pred_euler, gt_euler)` each summary also has `npss` over the
+  whole predicted future (Gopalakrishnan et al. 2019).
+  """
   _, frames = scored_horizons(ws)
   out = {}
-  for lab in np.unique(ws.labels):
-    sel = ws.labels == lab
-    out[ws.label_names[int(lab)]] = metrics.summarize(err[sel], frames, ws.clusters[sel], seed)
-  out["average"] = metrics.summarize(err, frames, ws.clusters, seed)
+  for lab in list(np.unique(ws.labels)) + [None]:
+    sel = np.ones(len(err), bool) if lab is None else ws.labels == lab
+    s = metrics.summarize(err[sel], frames, ws.clusters[sel], seed)
+    if angles is not None:
+      s["npss"] = metrics.npss(angles[0][sel], angles[1][sel])
+    out["average" if lab is None else ws.label_names[int(lab)]] = s
   return out
 
 
@@ -99,10 +108,10 @@ def evaluate_sets(methods: Mapping[str, tuple[Callable, object]], sets: list[Win
     hms, _ = scored_horizons(ws)
     table: dict[str, dict] = {}
     for name, (predict, params) in methods.items():
-      err = method_errors(predict, params, norm, layout, ws.windows, ws.past, ws.horizon, chunk,
-                          ws.wrap_euler)
+      err, pe, ge = method_errors(predict, params, norm, layout, ws.windows, ws.past, ws.horizon,
+                                  chunk, ws.wrap_euler, with_npss=True)
       arrays[f"{ws.name}/{name}"] = err.astype(np.float32)
-      for lab, summ in summaries(err, ws, seed).items():
+      for lab, summ in summaries(err, ws, seed, (pe, ge)).items():
         table.setdefault(lab, {})[name] = summ
     arrays[f"{ws.name}/labels"] = ws.labels
     arrays[f"{ws.name}/clusters"] = ws.clusters

@@ -35,15 +35,17 @@ def set_markdown(name: str, s: Mapping, title: str = "") -> str:
   hms = s["horizons_ms"]
   labels = [l for l in s["labels"] if l != "average"] + ["average"]
   lines = [f"### {title or name}", "",
-           f"Euler-angle error ({UNIT}), mean [95% cluster-bootstrap CI]; n windows from "
-           f"n_clusters independent clips or sequences.", "",
-           "| label | method | " + " | ".join(f"{h} ms" for h in hms) + " | n | n_clusters |",
-           "|---" * (len(hms) + 4) + "|"]
+           f"Euler-angle error ({UNIT}), mean [95% cluster-bootstrap CI]; NPSS over the whole "
+           f"predicted future (lower is better); n windows from n_clusters independent clips or "
+           f"sequences.", "",
+           "| label | method | " + " | ".join(f"{h} ms" for h in hms) + " | NPSS | n | n_clusters |",
+           "|---" * (len(hms) + 5) + "|"]
   for lab in labels:
     for method, m in s["labels"].get(lab, {}).items():
       lab_txt = f"**{lab}**" if lab == "average" else lab
+      npss = f"{m['npss']:.3f}" if m.get("npss") is not None else "n/a"
       lines.append(f"| {lab_txt} | {method} | " + " | ".join(_cell(m, i) for i in range(len(hms)))
-                   + f" | {m['n']} | {m['n_clusters']} |")
+                   + f" | {npss} | {m['n']} | {m['n_clusters']} |")
   if s.get("missing"):
     lines += ["", "Not evaluated (files missing): " + ", ".join(x["action"] for x in s["missing"])]
   return "\n".join(lines) + "\n"

@@ -127,6 +127,7 @@ class GMMLatent(nn.Module):
   latent_dim: int = 64
   sigma: float = 0.5
   sampling: str = "mean"
+  temperature: float = 1.0      # on the mixture weights when sampling a component
 
   @nn.compact
   def __call__(self, h, train: bool):
@@ -143,8 +144,9 @@ class GMMLatent(nn.Module):
     if self.sampling == "mean":
       return mean + self.sigma * eps, kl
     g = jax.random.gumbel(self.make_rng("latent"), logits.shape, logits.dtype)
-    soft = jax.nn.softmax(logits + g, axis=-1)
-    hard = jax.nn.one_hot(jnp.argmax(logits + g, -1), m, dtype=soft.dtype)
+    z = logits / self.temperature + g
+    soft = jax.nn.softmax(z, axis=-1)
+    hard = jax.nn.one_hot(jnp.argmax(z, -1), m, dtype=soft.dtype)
     onehot = hard + soft - jax.lax.stop_gradient(soft)
     return jnp.einsum("...m,...ml->...l", onehot, mu) + self.sigma * eps, kl
 
@@ -222,7 +224,7 @@ class StylePred(nn.Module):
   pred_init_scale: float = 1e-2
   attention_scale: str = "head"
   kernels: str = "fast"
-
+  sample_temperature: float = 1.0   # GMM weight temperature for component sampling (sample.py)
   stateful: bool = True        # rollout carry: the window and its per-frame style encodings
 
   def setup(self):
@@ -236,7 +238,7 @@ class StylePred(nn.Module):
         self.style = FCEncoder(self.layout, tuple(self.fc_hidden))
       if self.latent == "gmm":
         self.latent_head = GMMLatent(self.num_components, self.latent_dim, self.sigma,
-                                     self.sampling, name="latent")
+                                     self.sampling, self.sample_temperature, name="latent")
       else:
         self.latent_head = GaussianLatent(self.latent_dim, name="latent")
       self.recon_decoder = MLP((*self.recon_hidden, d))

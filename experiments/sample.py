@@ -1,0 +1,92 @@
+"""Several futures per test window from the GMM latent: accuracy, diversity, NPSS, a fan plot.
+
+  python -m experiments.sample --config=configs/synthetic.py --workdir=DIR \
+      [--num_samples=10] [--windows_per_label=4] [--weight_temperature=1] [--sigma_temperature=1]
+
+Writes DIR/samples/samples.npz (raw futures, (S, B, T, D)), samples.json
+(best-of-S and mean-of-S Euler error at each horizon, APD diversity, NPSS of
+the samples, and the same for the deterministic mean prediction) and, with
+matplotlib, fan.png (the futures of one joint angle).
+"""
+import os
+
+import jax
+import numpy as np
+from absl import flags, logging
+
+from experiments._common import FLAGS, define_config, run_main
+from stylepred_jax import io_util, metrics, sample
+from stylepred_jax.evaluation.labelled import windows as labelled_windows
+from stylepred_jax.experiment import setup
+from stylepred_jax.predictor import load
+
+_CONFIG = define_config()
+_N = flags.DEFINE_integer("num_samples", 10, "Futures per window.")
+_W = flags.DEFINE_integer("windows_per_label", 4, "Test windows per label.")
+_TW = flags.DEFINE_float("weight_temperature", 1.0, "Temperature on the GMM weights.")
+_TS = flags.DEFINE_float("sigma_temperature", 1.0, "Factor on the GMM sigma.")
+_SEED = flags.DEFINE_integer("seed", 0, "Sampling seed.")
+
+
+def _body():
+  c = _CONFIG.value
+  wd = FLAGS.workdir
+  p = load(wd)
+  exp = setup(c, wd)
+  cc = c.copy_and_resolve_references()
+  with cc.unlocked():
+    cc.eval.windows_per_label = (_W.value,)
+  ws = labelled_windows(exp.dataset, cc, "test")[0]
+  seeds = p.norm.normalize(ws.windows[:, :ws.past])
+  s = np.asarray(sample.sample_futures(p.model, p.params, seeds, ws.horizon, _N.value,
+                                       jax.random.PRNGKey(_SEED.value), _TW.value, _TS.value))
+  raw = p.norm.denormalize(s)                                     # (S, B, T, D)
+  gt = p.norm.denormalize(p.norm.normalize(ws.windows[:, ws.past:]))
+  mean_pred = p.predict(ws.windows[:, :ws.past], ws.horizon)
+  hms = [h for h in metrics.HORIZONS_MS if h * ws.fps / 1000.0 <= ws.horizon]
+  frames = list(metrics.horizon_frames(ws.fps, hms))
+  err = np.stack([np.asarray(metrics.euler_error(r, gt, p.layout, ws.wrap_euler)) for r in raw])
+  mean_err = np.asarray(metrics.euler_error(mean_pred, gt, p.layout, ws.wrap_euler))
+  e_gt = np.asarray(metrics.to_euler(gt, p.layout))
+  res = {"num_samples": _N.value, "windows": int(len(gt)), "horizons_ms": hms, "unit": "radians",
+         "weight_temperature": _TW.value, "sigma_temperature": _TS.value,
+         "best_of_s": err.min(0)[:, frames].mean(0).tolist(),
+         "mean_of_s": err.mean(0)[:, frames].mean(0).tolist(),
+         "deterministic": mean_err[:, frames].mean(0).tolist(),
+         "apd_diversity": float(sample.apd(raw).mean()),
+         "npss_samples": float(np.mean([metrics.npss(np.asarray(metrics.to_euler(r, p.layout)), e_gt)
+                                        for r in raw])),
+         "npss_deterministic": metrics.npss(np.asarray(metrics.to_euler(mean_pred, p.layout)), e_gt)}
+  out = os.path.join(wd, "samples")
+  io_util.atomic_savez(os.path.join(out, "samples.npz"), samples=raw.astype(np.float32),
+                       ground_truth=gt.astype(np.float32), past=ws.windows[:, :ws.past],
+                       labels=ws.labels)
+  io_util.atomic_write_json(os.path.join(out, "samples.json"), res)
+  try:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    col = p.layout.rot_columns[p.layout.scored_joints[0]][0]
+    t_past = np.arange(-ws.past + 1, 1)
+    t_fut = np.arange(1, ws.horizon + 1)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(t_past, ws.windows[0, :ws.past, col], "k-", label="past")
+    ax.plot(t_fut, gt[0, :, col], "k:", label="ground truth")
+    for k in range(len(raw)):
+      ax.plot(t_fut, raw[k, 0, :, col], "-", color="tab:blue", alpha=0.35, lw=1)
+    ax.plot(t_fut, mean_pred[0, :, col], "-", color="tab:red", label="deterministic (mixture mean)")
+    ax.set_xlabel("frame")
+    ax.set_ylabel(f"exp-map component, joint {p.layout.joint_names[p.layout.scored_joints[0]]}")
+    ax.set_title(f"{len(raw)} sampled futures ({ws.label_names[ws.labels[0]]})")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "fan.png"), dpi=120)
+    plt.close(fig)
+  except ImportError:
+    logging.warning("matplotlib not installed: no fan.png")
+  logging.info("wrote %s: %s", out, res)
+  print(res)
+
+
+if __name__ == "__main__":
+  run_main(_body)

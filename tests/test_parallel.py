@@ -1,0 +1,95 @@
+"""Data parallelism over a device mesh: 8 fake CPU devices, 1 device, 2 processes (docs/scaling.md)."""
+import json
+import os
+import pathlib
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+STEPS = 6
+
+
+def _env(devices: int | None = None, **extra):
+  env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+  if devices:
+    env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
+  env["JAX_PLATFORMS"] = "cpu"
+  env.update(extra)
+  return env
+
+
+def _train(workdir, devices, *extra, env=None, steps=STEPS):
+  cmd = [sys.executable, "-m", "experiments.train", "--config=configs/synthetic.py:smoke",
+         f"--config.train.num_steps={steps}", "--config.train.log_every=1", f"--workdir={workdir}",
+         *extra]
+  return subprocess.run(cmd, cwd=ROOT, env=env or _env(devices), capture_output=True, text=True,
+                        timeout=600)
+
+
+def _records(workdir):
+  return [json.loads(l) for l in open(pathlib.Path(workdir) / "metrics.jsonl")]
+
+
+def _close(a, b, tol=1e-4):
+  assert [r["step"] for r in a] == [r["step"] for r in b]
+  for x, y in zip(a, b):
+    assert abs(x["loss"] - y["loss"]) <= tol * abs(y["loss"]), (x["step"], x["loss"], y["loss"])
+
+
+@pytest.mark.parametrize("preset", [[], ["--config.model.name=seq2seq", "--config.train.loss=mse",
+                                         "--config.data.root_velocity=False"]])
+def test_eight_devices_give_the_one_device_losses(tmp_path, preset):
+  r8 = _train(tmp_path / "w8", 8, *preset)
+  r1 = _train(tmp_path / "w1", 8, "--config.mesh.data=1", *preset)
+  assert r8.returncode == 0 and r1.returncode == 0, (r8.stderr[-2000:], r1.stderr[-2000:])
+  assert "devices: 8 (data)" in r8.stderr and "devices: 1 (data)" in r1.stderr
+  a, b = _records(tmp_path / "w8"), _records(tmp_path / "w1")
+  assert {r["num_devices"] for r in a} == {8} and {r["num_devices"] for r in b} == {1}
+  _close(a, b)
+
+
+def test_checkpoints_restore_across_device_counts(tmp_path):
+  ref1 = tmp_path / "ref1"
+  assert _train(ref1, 1).returncode == 0
+  for first, then in ((8, 1), (1, 8)):
+    w = tmp_path / f"w{first}to{then}"
+    assert _train(w, first, "--config.train.stop_after=3").returncode == 0
+    out = _train(w, then)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert f"devices: {then} (data)" in out.stderr and "resumed from" in out.stderr
+    _close(_records(w), _records(ref1))
+
+
+def test_batch_must_divide_over_the_mesh(tmp_path):
+  out = _train(tmp_path / "w", 8, "--config.train.batch_size=12")
+  assert out.returncode != 0
+  assert "config.train.batch_size=12 does not divide evenly over the mesh's 8 devices" in out.stderr
+
+
+def _free_port() -> int:
+  with socket.socket() as s:
+    s.bind(("127.0.0.1", 0))
+    return s.getsockname()[1]
+
+
+def test_two_processes_on_localhost_match_two_devices(tmp_path):
+  """jax.distributed.initialize over 127.0.0.1: each process feeds its half of the global batch."""
+  ref = tmp_path / "ref2"
+  assert _train(ref, 2).returncode == 0
+  port = _free_port()
+  w = tmp_path / "mh"
+  cmd = [sys.executable, "-m", "experiments.train", "--multihost", "--config=configs/synthetic.py:smoke",
+         f"--config.train.num_steps={STEPS}", "--config.train.log_every=1", f"--workdir={w}"]
+  procs = [subprocess.Popen(cmd, cwd=ROOT, env=_env(None, JAX_COORDINATOR_ADDRESS=f"127.0.0.1:{port}",
+                                                    JAX_NUM_PROCESSES="2", JAX_PROCESS_ID=str(i)),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+           for i in range(2)]
+  outs = [p.communicate(timeout=600) for p in procs]
+  assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
+  assert "devices: 2 (data), 2 process(es)" in outs[0][1]
+  _close(_records(w), _records(ref))
+  assert (w / "eval" / "results.json").is_file()

@@ -1,0 +1,53 @@
+"""Multi-future sampling from the GMM latent."""
+import json
+import pathlib
+import subprocess
+import sys
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from stylepred_jax import sample
+from stylepred_jax.configs.base import get_base_config
+from stylepred_jax.layout import paper_layout
+from stylepred_jax.models import build_model
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_sample_futures_shapes_diversity_and_temperature():
+  cfg = get_base_config()
+  cfg.model.lstm_hidden = 16
+  layout = paper_layout([f"j{i}" for i in range(6)])
+  model = build_model(cfg.model, layout)
+  params = model.init(jax.random.PRNGKey(0), jnp.zeros((1, 5, layout.dim)))["params"]
+  # Larger GMM means so components differ visibly.
+  params = jax.tree_util.tree_map(lambda p: p * 3.0, params)
+  seeds = jax.random.normal(jax.random.PRNGKey(1), (3, 7, layout.dim))
+  s = sample.sample_futures(model, params, seeds, 6, 5, jax.random.PRNGKey(2))
+  chex.assert_shape(s, (5, 3, 6, layout.dim))
+  assert sample.apd(np.asarray(s)).min() > 0
+  same = sample.sample_futures(model, params, seeds, 6, 5, jax.random.PRNGKey(2),
+                               weight_temperature=1e-6, sigma_temperature=0.0)
+  np.testing.assert_allclose(sample.apd(np.asarray(same)), 0.0, atol=1e-6)
+  again = sample.sample_futures(model, params, seeds, 6, 5, jax.random.PRNGKey(2))
+  np.testing.assert_array_equal(np.asarray(s), np.asarray(again))     # seeded
+  assert sample._sample._cache_size() == 2                           # jitted: one trace per model
+
+
+def test_experiments_sample_on_the_smoke_config(tmp_path):
+  w = tmp_path / "w"
+  run = lambda mod, *a: subprocess.run([sys.executable, "-m", mod, "--config=configs/synthetic.py:smoke",
+                                        f"--workdir={w}", *a], cwd=ROOT, capture_output=True,
+                                       text=True, timeout=300)
+  assert run("experiments.train").returncode == 0
+  out = run("experiments.sample", "--num_samples=4", "--windows_per_label=2")
+  assert out.returncode == 0, out.stderr[-2000:]
+  res = json.load(open(w / "samples" / "samples.json"))
+  assert len(res["best_of_s"]) == 6 and res["apd_diversity"] > 0
+  assert all(b <= m + 1e-9 for b, m in zip(res["best_of_s"], res["mean_of_s"]))
+  assert (w / "samples" / "fan.png").is_file()
+  with np.load(w / "samples" / "samples.npz", allow_pickle=False) as z:
+    assert z["samples"].shape == (4, 14, 25, 51)
