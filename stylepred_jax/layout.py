@@ -1,4 +1,4 @@
-"""Frame layout: which columns of a frame vector hold what (paper eq. 2, SPEC s.2).
+"""Frame layout: which columns of a frame vector hold what (paper eq. 2; docs/model.md).
 
 A frame is `c_i = [root position, root velocity, joint rotations (exp-map)]`
 in the paper, but datasets order and drop columns differently (H3.6M keeps

@@ -45,7 +45,7 @@ def motion_loss(out: Mapping[str, jnp.ndarray], frames: jnp.ndarray, num_cond: i
 
 
 def mse_loss(pred: jnp.ndarray, target: jnp.ndarray) -> tuple[jnp.ndarray, dict[str, jnp.ndarray]]:
-  """Mean squared error over every element (Martinez seq2seq, TP-RNN; BASELINES.md)."""
+  """Mean squared error over every element (Martinez seq2seq, TP-RNN; docs/baselines.md)."""
   l = jnp.mean(jnp.square(pred - target))
   z = jnp.zeros((), pred.dtype)
   return l, {"l_pre": l, "l_recon": z, "l_smooth": z, "l_kl": z}

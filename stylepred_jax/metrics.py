@@ -1,4 +1,4 @@
-"""Euler-angle error (Martinez et al. 2017 protocol, SPEC s.4) and bootstrap CIs.
+"""Euler-angle error (Martinez et al. 2017 protocol; docs/protocols.md) cluster-bootstrap CIs, paired differences, NPSS.
 
 The error of a predicted sequence against its ground truth, both in the
 dataset's full (un-normalised) layout: each scored joint's exp-map ->

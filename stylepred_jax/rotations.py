@@ -1,11 +1,11 @@
 """Rotation conversions in `jax.numpy`, vectorised over any leading shape.
 
 Conventions (all tested against `scipy.spatial.transform.Rotation`):
-  * exp-map: a rotation vector `r = theta * axis` (Martinez et al. 2017, SPEC s.3).
+  * exp-map: a rotation vector `r = theta * axis` (Martinez et al. 2017; docs/data.md).
   * rotation matrices act on column vectors (active rotation, Rodrigues).
   * quaternions are scalar-first `(w, x, y, z)`.
   * `rotmat_to_euler_martinez` is the Euler convention of the field's H3.6M
-    protocol (SPEC s.4): `E2 = -asin(R[0,2])`, `E1 = atan2(R[1,2], R[2,2])`,
+    protocol (docs/protocols.md): `E2 = -asin(R[0,2])`, `E1 = atan2(R[1,2], R[2,2])`,
     `E3 = atan2(R[0,1], R[0,0])`, with the gimbal case handled as in the
     released evaluation code.
   * `euler_to_rotmat(angles, order)` composes intrinsic rotations in the order
@@ -134,7 +134,7 @@ def rotmat_to_expmap(m: Array) -> Array:
 
 
 def rotmat_to_euler_martinez(m: Array) -> Array:
-  """Martinez et al. `rotmat2euler` (SPEC s.4), vectorised: (..., 3, 3) -> (..., 3).
+  """Martinez et al. `rotmat2euler` (docs/protocols.md), vectorised: (..., 3, 3) -> (..., 3).
 
   Equals `Rotation.from_matrix(R.T).as_euler('xyz')` away from gimbal lock.
   """
@@ -243,7 +243,7 @@ def unwrap_expmap(r: np.ndarray) -> np.ndarray:
 
   `r` and `r + 2 pi k r/|r|` are the same rotation; frame by frame, pick
   the k that lands closest to the previous frame, so a joint that keeps
-  spinning gets a growing angle instead of a 2 pi jump (SPEC s.3).
+  spinning gets a growing angle instead of a 2 pi jump (docs/data.md).
   """
   r = np.array(r, dtype=np.float64, copy=True)
   two_pi = 2.0 * np.pi

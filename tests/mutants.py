@@ -22,6 +22,15 @@ def _replace_span(data, span, new: bytes):
 
 
 def mutate(data: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
+  """One random mutation that applies to `data` (kinds that do not apply are redrawn)."""
+  for _ in range(50):
+    kind, out = _mutate_once(data, rng)
+    if kind != "identity":
+      return kind, out
+  return kind, out
+
+
+def _mutate_once(data: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
   kinds = ["truncate", "garbage_token", "huge_number", "utf16", "stray_byte", "drop_brace",
            "extra_brace", "count", "superscript", "delete_line", "duplicate_line", "deep_nesting",
            "nan_token", "empty", "swap_comma"]
@@ -83,28 +92,28 @@ def outcome(path: str, read, check) -> str:
   """Run `read(path)`; `check(result)` returns None when the result is finite and well shaped."""
   from stylepred_jax.errors import DataFileError
   try:
-    res = read(path)
+    problem = check(read(path), str(path))
   except DataFileError as e:
     return "project error with file" if str(path) in str(e) else f"project error WITHOUT file: {e}"
   except Exception as e:  # noqa: BLE001 - the point is to catch anything else
     return f"other exception: {type(e).__name__}: {str(e)[:120]}"
-  problem = check(res)
   return "parsed, finite" if problem is None else problem
 
 
-def check_bvh(m) -> str | None:
+def check_bvh(m, path: str) -> str | None:
+  """The parsed motion, and its conversion to the paper's frames (as the dataset does it)."""
   from stylepred_jax.data import stylized
   if m.values.shape != (m.num_frames, sum(len(c) for c in m.channels)):
     return "wrong shape"
   if not np.isfinite(m.values).all():
     return "non-finite"
-  frames, _ = stylized.to_frames(m, fps=25.0)
+  frames, _ = stylized.to_frames(m, fps=25.0, where=path)
   if not np.isfinite(frames).all():
     return "non-finite frames"
   return None
 
 
-def check_h36m(arr) -> str | None:
+def check_h36m(arr, path: str) -> str | None:
   if arr.ndim != 2 or arr.shape[1] != 99:
     return "wrong shape"
   return None if np.isfinite(arr).all() else "non-finite"

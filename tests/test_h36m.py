@@ -6,7 +6,7 @@ import pytest
 
 from stylepred_jax.data import h36m
 
-PUBLISHED_ZERO_VELOCITY = {   # SPEC s.4 / Martinez et al. 2017, Table 1
+PUBLISHED_ZERO_VELOCITY = {   # Martinez et al. 2017, Table 1 (docs/protocols.md)
     "walking": [0.39, 0.68, 0.99, 1.15, 1.35, 1.32],
     "eating": [0.27, 0.48, 0.73, 0.86, 1.04, 1.38],
     "smoking": [0.26, 0.48, 0.97, 0.95, 1.02, 1.69],
@@ -31,7 +31,7 @@ def test_parse_reports_file_and_line(tmp_path):
   with pytest.raises(h36m.H36MFileError, match=r"line 3: non-numeric value 'abc'"):
     h36m.parse_text(p)
   _write(p, [_row(), _row().replace("0.5", "nan", 1)])
-  with pytest.raises(h36m.H36MFileError, match=r"frame 2: NaN or Inf"):
+  with pytest.raises(h36m.H36MFileError, match=r"line 2: NaN, Inf or a value beyond the sanity bound"):
     h36m.parse_text(p)
   with pytest.raises(h36m.H36MFileError, match=r"S9/eating_2\.txt: file not found"):
     h36m.load_file(tmp_path / "S9" / "eating_2.txt")
@@ -83,7 +83,7 @@ def test_srnn_test_windows(h36m_root, h36m_cache):
 
 @pytest.mark.data
 def test_zero_velocity_reproduces_published_numbers(h36m_root, h36m_cache, tmp_path):
-  """The whole evaluation chain (load, 25 Hz, seeds, conversion, scoring) against SPEC s.4."""
+  """The whole evaluation chain (load, 25 Hz, seeds, conversion, scoring) against the published row (docs/protocols.md)."""
   import json
   from stylepred_jax.configs import h36m as h36m_config
   from stylepred_jax import experiment

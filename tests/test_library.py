@@ -96,3 +96,16 @@ def test_print_config_shows_comments():
   assert out.returncode == 0, out.stderr[-2000:]
   assert re.search(r"train\.unroll\s+= 10\s+# K unrolled", out.stdout)
   assert re.search(r"model\.attention_scale\s+= \"head\"\s+#", out.stdout)
+
+
+def test_code_cites_the_repository_docs_not_outside_files():
+  bad = []
+  for sub in ("stylepred_jax", "experiments", "benchmarks", "tests", "configs"):
+    for path in (ROOT / sub).rglob("*.py"):
+      for i, line in enumerate(path.read_text().splitlines(), 1):
+        if re.search(r"SPEC(\.md| s\.)|BASELINES\.md|shared/SPEC", line) and "re.search" not in line:
+          bad.append(f"{path.relative_to(ROOT)}:{i}")
+  assert not bad, bad
+  for doc in ("model", "training", "protocols", "data", "baselines", "workdir", "extending",
+              "performance", "results", "scaling"):
+    assert (ROOT / "docs" / f"{doc}.md").is_file(), doc

@@ -1,4 +1,4 @@
-"""Martinez seq2seq and TP-RNN: sizes and the semantics BASELINES.md specifies."""
+"""Martinez seq2seq and TP-RNN: sizes and the semantics docs/baselines.md describes."""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -23,7 +23,7 @@ def _count(p):
 
 def test_paper_size_parameter_counts():
   s2s, _ = _params(Seq2Seq(H36M_54), b=1, t=50)
-  assert abs(_count(s2s) - 3.37e6) < 0.01e6          # BASELINES.md: ~3.37 M without one-hot
+  assert abs(_count(s2s) - 3.37e6) < 0.01e6          # ~3.37 M (docs/baselines.md) without one-hot
   tp, _ = _params(TPRNN(H36M_54), b=1, t=50)
   assert abs(_count(tp) - 13.39e6) < 0.01e6          # 4.42 + 8.39 + 0.58 M
   assert tp["lstm1_kernel"].shape == (2048, 4096) and tp["mlp_0"]["kernel"].shape == (2102, 256)

@@ -48,6 +48,8 @@ def test_experiments_sample_on_the_smoke_config(tmp_path):
   res = json.load(open(w / "samples" / "samples.json"))
   assert len(res["best_of_s"]) == 6 and res["apd_diversity"] > 0
   assert all(b <= m + 1e-9 for b, m in zip(res["best_of_s"], res["mean_of_s"]))
-  assert (w / "samples" / "fan.png").is_file()
+  import importlib.util
+  if importlib.util.find_spec("matplotlib") is not None:            # the viz extra
+    assert (w / "samples" / "fan.png").is_file()
   with np.load(w / "samples" / "samples.npz", allow_pickle=False) as z:
     assert z["samples"].shape == (4, 14, 25, 51)

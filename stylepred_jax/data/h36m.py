@@ -1,4 +1,4 @@
-"""Human3.6M in the Martinez exp-map text format (SPEC s.3-4).
+"""Human3.6M in the Martinez exp-map text format (docs/data.md, docs/protocols.md).
 
 A dataset directory holds `S{s}/{action}_{subaction}.txt`: comma-separated,
 one 50 Hz frame per line, 99 values (3 global translation, 3 global rotation,

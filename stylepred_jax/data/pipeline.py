@@ -96,7 +96,7 @@ class Normalizer:
   """Per-dimension z-scoring; dimensions with train std < `min_std` are dropped.
 
   Dropped dimensions are re-inserted at their training mean by `denormalize`
-  (the Martinez convention, SPEC s.3).
+  (the Martinez convention; docs/data.md).
   """
   mean: np.ndarray
   std: np.ndarray

@@ -1,4 +1,4 @@
-"""Stylized BVH motion -> the paper's frame layout (eq. 2) and back (SPEC s.3).
+"""Stylized BVH motion -> the paper's frame layout (eq. 2) and back (docs/data.md).
 
 A frame is [root position (3), root velocity (3), root orientation exp-map (3),
 one local exp-map per animated joint]. The root is the first joint whose
@@ -38,12 +38,12 @@ def _varying(x: np.ndarray) -> bool:
   return x.size > 0 and float(np.ptp(x, axis=0).max()) > STATIC_EPS
 
 
-def root_joint(motion: bvh.BVHMotion) -> int:
+def root_joint(motion: bvh.BVHMotion, where: str = "motion") -> int:
   """The first joint whose position channels change (else the first with any)."""
   with_pos = [j for j in range(len(motion.joint_names))
               if motion.joint_positions_channels(j) is not None]
   if not with_pos:
-    raise ValueError("BVH motion has no joint with position channels; cannot find the root")
+    raise bvh.BVHError(f"{where}: no joint has position channels; cannot find the root")
   for j in with_pos:
     if _varying(motion.joint_positions_channels(j)):
       return j
@@ -72,12 +72,12 @@ def _check_skeleton(motion: bvh.BVHMotion, root: int, joints: Sequence[int], whe
       continue
     p = motion.joint_positions_channels(j)
     if p is not None and _varying(p):
-      raise ValueError(f"{where}: joint {motion.joint_names[j]!r} has changing position "
+      raise bvh.BVHError(f"{where}: joint {motion.joint_names[j]!r} has changing position "
                        f"channels; only the root's position can be represented in the layout")
   for j in range(len(motion.joint_names)):
     if j != root and j not in joints and motion.rotation_order(j) and \
         _varying(motion.joint_rotations(j)) and _is_above(motion, j, root):
-      raise ValueError(f"{where}: joint {motion.joint_names[j]!r} above the root "
+      raise bvh.BVHError(f"{where}: joint {motion.joint_names[j]!r} above the root "
                        f"{motion.joint_names[root]!r} is animated; not supported")
 
 
@@ -130,7 +130,7 @@ def to_frames(motion: bvh.BVHMotion, fps: float = 25.0, joints: Sequence[int] | 
   clips of a dataset share one layout; by default the animated joints of
   this clip. Root velocity is the finite difference at `fps`.
   """
-  root = root_joint(motion)
+  root = root_joint(motion, where)
   joints = list(animated_joints(motion, root) if joints is None else joints)
   _check_skeleton(motion, root, joints, where)
   local = motion.local_rotmats()
@@ -241,8 +241,8 @@ def build(cfg) -> MotionDataset:
   ref = motions[0]
   for (p, _), m in zip(clips, motions):
     if m.joint_names != ref.joint_names or m.parents != ref.parents:
-      raise ValueError(f"{p}: skeleton differs from {clips[0][0]} (all clips must share one)")
-  root = root_joint(ref)
+      raise bvh.BVHError(f"{p}: skeleton differs from {clips[0][0]} (all clips must share one)")
+  root = root_joint(ref, str(clips[0][0]))
   anim = sorted(set().union(*(animated_joints(m, root) for m in motions)))
   frames = [to_frames(m, fps, anim, where=str(p))[0] for (p, _), m in zip(clips, motions)]
   layout = to_frames(ref, fps, anim)[1]

@@ -1,4 +1,4 @@
-"""Built-in synthetic stylized walking (SPEC s.3): seeded, procedural, fast.
+"""Built-in synthetic stylized walking (docs/data.md): seeded, procedural, fast.
 
 Each clip is a walk cycle in the paper's frame layout (eq. 2): root position,
 root velocity (finite difference at `fps`), then one exp-map per joint. Styles

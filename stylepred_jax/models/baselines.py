@@ -1,4 +1,4 @@
-"""Parameter-free baselines under the same rollout contract (SPEC s.4).
+"""Parameter-free baselines under the same rollout contract (docs/baselines.md).
 
 Zero-velocity (Martinez et al. 2017): the next frame is the last frame.
 Constant-velocity: the next frame continues the last frame-to-frame change.

@@ -13,6 +13,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from stylepred_jax.layout import FrameLayout
 from stylepred_jax.models.registry import register_model
 
 _glorot = nn.initializers.glorot_uniform()
@@ -36,7 +37,7 @@ class Seq2Seq(nn.Module):
   decoder input, and sampling-based training (own predictions fed back, with
   gradient).
   """
-  layout: object
+  layout: FrameLayout
   num_cond: int = 50
   hidden: int = 1024
   stateful: bool = True
@@ -89,7 +90,7 @@ class TPRNN(nn.Module):
   fed-back predictions. Not kept: test-set checkpoint selection, the unused
   activity head.
   """
-  layout: object
+  layout: FrameLayout
   num_cond: int = 50
   hidden: int = 1024
   alpha: float = 0.3

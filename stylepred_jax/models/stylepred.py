@@ -1,4 +1,4 @@
-r"""The paper's model (Zhong, Hu & Xia 2022, sec. 4; SPEC s.2) in Flax Linen.
+r"""The paper's model (Zhong, Hu & Xia 2022, sec. 4; docs/model.md) in Flax Linen.
 
   frames c_1..c_N --> StyleEncoder (sec. 4.2.1, eq. 4-7) --> latent (eq. 8) --> F_s
                   \-> TemporalEncoder (sec. 4.2.2, two LSTMs) ------------> F_t
