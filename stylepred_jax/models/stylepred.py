@@ -253,6 +253,12 @@ class StylePred(nn.Module):
     h = self.style(frames)
     return h.reshape(h.shape[0], -1)
 
+  def style_feature(self, frames):
+    """The deterministic style feature F_s of windows (B, N, D) -> (B, |F_s|) (paper Fig. 4)."""
+    if not self.style_encoder:
+      raise ValueError("style_feature: this model has no style encoder (w/o SE)")
+    return self.latent_head(self._spatial(frames), False)[0]
+
   def _predict(self, frames, spatial, train: bool) -> dict:
     f_t = self.temporal(frames)
     out = {}

@@ -1,0 +1,36 @@
+"""Table 1 analysis (NPSS between halves) and the style-space separation measures."""
+import importlib.util
+
+import numpy as np
+import pytest
+
+from stylepred_jax import analysis
+
+
+def test_npss_between_halves_orders_sets_by_spread():
+  rng = np.random.default_rng(0)
+  t = np.linspace(0, 4 * np.pi, 60)[None, :, None]
+  same = np.sin(t * np.ones((40, 1, 6))) + 0.01 * rng.normal(size=(40, 60, 6))
+  mixed = np.sin(t * rng.uniform(0.5, 3.0, size=(40, 1, 6))) + 0.01 * rng.normal(size=(40, 60, 6))
+  a, sa, va = analysis.npss_between_halves(same, repeats=5, seed=1)
+  b, sb, vb = analysis.npss_between_halves(mixed, repeats=5, seed=1)
+  assert len(va) == 5 and a < b
+  clips = [np.zeros((70, 3)), np.ones((50, 3)), np.ones((10, 3))]
+  w = analysis.draw_sequences(clips, 8, 60, seed=0, labels=[0, 1, 1], only_label=1)
+  assert w.shape == (8, 60, 3) and (w == 1).all()
+  with pytest.raises(ValueError, match="no clip has 80 frames"):
+    analysis.draw_sequences(clips, 2, 80, seed=0)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("sklearn") is None, reason="needs the viz extra (scikit-learn)")
+def test_style_separation_measures_on_features_not_embedding():
+  from stylepred_jax import style_space
+  rng = np.random.default_rng(0)
+  labels = np.repeat(np.arange(4), 30)
+  groups = np.repeat(np.arange(12), 10)                     # 3 clips per style
+  sep = rng.normal(size=(4, 8))[labels] * 5 + rng.normal(size=(120, 8))
+  noise = rng.normal(size=(120, 8))
+  good, bad = style_space.separation(sep, labels, groups), style_space.separation(noise, labels, groups)
+  assert good["silhouette"] > 0.3 > bad["silhouette"]
+  assert good["knn_accuracy"] > 0.9 and bad["knn_accuracy"] < 0.5
+  assert good["n_clips"] == 12 and good["chance"] == 0.25
