@@ -15,7 +15,7 @@ def test_npss_between_halves_orders_sets_by_spread():
   a, sa, va = analysis.npss_between_halves(same, repeats=5, seed=1)
   b, sb, vb = analysis.npss_between_halves(mixed, repeats=5, seed=1)
   assert len(va) == 5 and a < b
-  clips = [np.zeros((70, 3)), np.ones((50, 3)), np.ones((10, 3))]
+  clips = [np.zeros((70, 3)), np.ones((75, 3)), np.ones((10, 3))]
   w = analysis.draw_sequences(clips, 8, 60, seed=0, labels=[0, 1, 1], only_label=1)
   assert w.shape == (8, 60, 3) and (w == 1).all()
   with pytest.raises(ValueError, match="no clip has 80 frames"):

@@ -82,7 +82,7 @@ def test_npss_on_real_h36m(h36m_root):
   from stylepred_jax.data import h36m
   from stylepred_jax.rotations import expmap_to_euler_martinez
   x = h36m.downsample(h36m.parse_text(h36m_root / "S1" / "walking_1.txt"))
-  e = np.asarray(expmap_to_euler_martinez(x[:, 3:].reshape(len(x), -1, 3))).reshape(len(x), -1)
+  e = np.asarray(expmap_to_euler_martinez(x[:, 3:].reshape(len(x), -1, 3)), np.float64).reshape(len(x), -1)
   gt = np.stack([e[i:i + 25] for i in range(0, 100, 25)])
   pred = np.stack([e[i + 5:i + 30] for i in range(0, 100, 25)])
   assert metrics.npss(pred, gt) == pytest.approx(_npss_reference(pred, gt), rel=1e-9)
