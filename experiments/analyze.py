@@ -10,6 +10,8 @@ DIR/npss_table.{json,md} beside the paper's values.
 """
 import os
 
+import numpy as np
+
 from absl import app, flags, logging
 
 from stylepred_jax import analysis, io_util
@@ -47,19 +49,27 @@ def main(argv):
   clips = sds.clips["train"] + sds.clips["val"] + sds.clips["test"]
   sets["stylized_walking"] = analysis.euler(analysis.draw_sequences(
       clips, _NUM.value, _LEN.value, _SEED.value), sds.layout)
+  # Bandai's rest pose puts the legs near +-180 degrees, where Euler angles wrap: the jumps
+  # add spectral power no motion has. Also report NPSS on angles unwrapped over time.
+  sets["stylized_walking_unwrapped"] = np.unwrap(sets["stylized_walking"], axis=1)
   rows = {}
   for name, e in sets.items():
     mean, std, vals = analysis.npss_between_halves(e, _REPEATS.value, _SEED.value)
-    rows[name] = {"mean": mean, "std": std, "values": vals, "paper": list(analysis.PAPER_TABLE1[name])}
-  order = sorted(rows, key=lambda k: rows[k]["mean"])
+    paper = analysis.PAPER_TABLE1.get(name.removesuffix("_unwrapped"))
+    rows[name] = {"mean": mean, "std": std, "values": vals, "paper": list(paper)}
+  def holds(walk):
+    m = {k: rows[k]["mean"] for k in ("h36m_single_action", "h36m_all_actions")}
+    return m["h36m_single_action"] < rows[walk]["mean"] < m["h36m_all_actions"]
   out = {"num": _NUM.value, "length": _LEN.value, "repeats": _REPEATS.value, "seed": _SEED.value,
          "action": _ACTION.value, "pairing": "sequence by sequence", "rows": rows,
-         "ordering_holds": order == ["h36m_single_action", "stylized_walking", "h36m_all_actions"],
+         "ordering_holds": holds("stylized_walking"),
+         "ordering_holds_unwrapped": holds("stylized_walking_unwrapped"),
          "note": "H3.6M sequences from the training subjects; stylized walking from all clips"}
   md = ["| set | NPSS (here) | paper |", "|---|---|---|"]
   for k, r in rows.items():
     md.append(f"| {k} | {r['mean']:.4f} ± {r['std']:.4f} | {r['paper'][0]:.4f} ± {r['paper'][1]:.4f} |")
-  md.append(f"\nOrdering single action < stylized walking < all actions holds: {out['ordering_holds']}\n")
+  md.append(f"\nOrdering single action < stylized walking < all actions holds: {out['ordering_holds']} "
+            f"(with unwrapped Euler angles: {out['ordering_holds_unwrapped']})\n")
   io_util.atomic_write_json(os.path.join(_WORKDIR.value, "npss_table.json"), out)
   io_util.atomic_write_text(os.path.join(_WORKDIR.value, "npss_table.md"), "\n".join(md))
   print("\n".join(md))
