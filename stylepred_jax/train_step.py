@@ -20,7 +20,7 @@ class RunLength:
 
   An epoch is always 1/num_epochs of the run: the lr decay and the
   scheduled-sampling P are functions of the epoch, so a short budget run keeps
-  the paper's shape (P = 0 from 40/150 of the run on, lr ends at 0.98^149).
+  the paper's shape (P = 0 from 40/150 of the run on, lr ends at 0.98^150).
   The sampler's pass over the training windows is a different thing (a
   "data pass", `WindowSampler.steps_per_pass`).
   """
@@ -30,12 +30,17 @@ class RunLength:
   def __post_init__(self):
     if self.num_steps < 1 or self.num_epochs < 1:
       raise ValueError(f"RunLength needs num_steps, num_epochs >= 1, got {self}")
-    if self.num_steps * self.num_epochs >= 2**31:
+    if (self.num_steps + 1) * self.num_epochs >= 2**31:
       raise ValueError(f"num_steps * num_epochs = {self.num_steps * self.num_epochs} overflows int32")
 
   def epoch(self, step) -> jnp.ndarray:
-    """Completed epochs before the update of 0-based `step`: floor(step * E / S), exact in int32."""
-    return (jnp.asarray(step, jnp.int32) * self.num_epochs) // self.num_steps
+    """The epoch of the update of 0-based `step`: floor((step + 1) * E / S), exact in int32.
+
+    Updates are counted from 1 as `metrics.jsonl` counts them: update s is in
+    epoch floor(s * E / S), so P = 0 from update 40/150 * S on and the last
+    update runs at lr0 * decay^E.
+    """
+    return ((jnp.asarray(step, jnp.int32) + 1) * self.num_epochs) // self.num_steps
 
 
 def learning_rate_schedule(tcfg, run: RunLength) -> optax.Schedule:

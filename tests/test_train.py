@@ -35,19 +35,21 @@ def test_train_step_metrics_and_single_trace(smoke):
 
 
 def test_schedules_keep_the_papers_shape_over_a_budget_run(smoke):
-  """150 epochs of num_steps / 150 steps: P = 0 from 40/150 of the run, lr ends at 0.98^149."""
+  """150 epochs of num_steps / 150 steps: P = 0 from update 80 of 300 (1-based, as logged),
+  and the last update's lr is 0.005 * 0.98^150."""
   t = smoke.train
   run = RunLength(300, 150)
   assert float(teacher_probability(0, t, run)) == 1.0
-  assert float(teacher_probability(79, t, run)) == pytest.approx(0.025)
-  assert float(teacher_probability(80, t, run)) == 0.0
+  assert float(teacher_probability(78, t, run)) == pytest.approx(0.025)     # update 79
+  assert float(teacher_probability(79, t, run)) == 0.0                      # update 80
   lr = experiment.make_optimizer  # noqa: F841 (schedule below)
   from stylepred_jax.train_step import learning_rate_schedule
   sched = learning_rate_schedule(t, run)
-  assert float(sched(299)) == pytest.approx(0.005 * 0.98**149, rel=1e-5)
+  assert float(sched(299)) == pytest.approx(0.005 * 0.98**150, rel=1e-5)
+  assert 0.005 * 0.98**150 <= float(sched(299)) * (1 + 1e-6)
   # Fractional epoch length (2000 / 150) is exact in integer arithmetic.
   run2 = RunLength(2000, 150)
-  assert int(run2.epoch(1999)) == 149 and int(run2.epoch(40)) == 3 and int(run2.epoch(39)) == 2
+  assert int(run2.epoch(1999)) == 150 and int(run2.epoch(39)) == 3 and int(run2.epoch(38)) == 2
 
 
 def test_run_length_from_config(smoke):
