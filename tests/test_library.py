@@ -94,7 +94,7 @@ def test_print_config_shows_comments():
   out = subprocess.run([sys.executable, "-m", "experiments.train", "--config=configs/synthetic.py",
                         "--print_config"], cwd=ROOT, capture_output=True, text=True, timeout=120)
   assert out.returncode == 0, out.stderr[-2000:]
-  assert re.search(r"train\.unroll\s+= 10\s+# K unrolled", out.stdout)
+  assert re.search(r"train\.unroll\s+= 5\s+# K unrolled", out.stdout)
   assert re.search(r"model\.attention_scale\s+= \"head\"\s+#", out.stdout)
 
 

@@ -15,7 +15,7 @@ Re-evaluate the latest checkpoint:
 from stylepred_jax.configs.base import get_base_config, shrink_to_cpu, shrink_to_smoke
 
 
-UNROLL = 10
+UNROLL = 5
 
 
 def get_config(arg: str | None = None):
@@ -30,8 +30,9 @@ def get_config(arg: str | None = None):
   c.data.styles = ()              # () = all built-in styles
 
   # CPU-sized model (the paper's is lstm_hidden=1024; see configs/base.py): LSTM 256,
-  # clipping 1. K = UNROLL (docs/training.md: the paper unrolls the scored horizon;
-  # this main job is a minutes-long demo, and its K is a named deviation).
+  # clipping 1. K = UNROLL = 5, a named deviation (docs/training.md: the paper unrolls
+  # the scored horizon, 25 here). Measured on this job (docs/performance.md): K = 5
+  # trains in 2.5 min and scored better at every horizon than K = 10 (4.2 min).
   shrink_to_cpu(c)
   c.train.batch_size = 32
   c.train.unroll = UNROLL
