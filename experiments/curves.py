@@ -44,7 +44,7 @@ def main(argv):
       ax.set_yscale("log")
     ax.legend(fontsize=7)
   fig.tight_layout()
-  fig.savefig(os.path.join(_WORKDIR.value, "curves.png"), dpi=110)
+  io_util.atomic_savefig(fig, os.path.join(_WORKDIR.value, "curves.png"), dpi=110)
   print(f"wrote {_WORKDIR.value}/curves.png and curves.csv")
 
 

@@ -80,7 +80,7 @@ def _body():
     ax.set_title(f"{len(raw)} sampled futures ({ws.label_names[ws.labels[0]]})")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "fan.png"), dpi=120)
+    io_util.atomic_savefig(fig, os.path.join(out, "fan.png"), dpi=120)
     plt.close(fig)
   except ImportError:
     logging.warning("matplotlib not installed: no fan.png")

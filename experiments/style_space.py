@@ -60,7 +60,7 @@ def _body():
       ax.set_xticks([]), ax.set_yticks([])
     axes[0][0].legend(fontsize=7, markerscale=2)
     fig.tight_layout()
-    fig.savefig(os.path.join(FLAGS.workdir, "style_space.png"), dpi=120)
+    io_util.atomic_savefig(fig, os.path.join(FLAGS.workdir, "style_space.png"), dpi=120)
     plt.close(fig)
   except ImportError:
     logging.warning("matplotlib not installed: no style_space.png")

@@ -178,7 +178,7 @@ def _plots(out: dict, workdir: str) -> None:
   ax.set_title(f"{out['dataset']} ({set_name}), mean and 95% cluster CI")
   ax.legend(fontsize=8)
   fig.tight_layout()
-  fig.savefig(os.path.join(workdir, "compare.png"), dpi=120)
+  io_util.atomic_savefig(fig, os.path.join(workdir, "compare.png"), dpi=120)
   plt.close(fig)
   sweep = {int(n[len("stylepred_n"):]): n for n in by_method if n.startswith("stylepred_n")}
   if sweep and "stylepred" in by_method:
@@ -193,5 +193,5 @@ def _plots(out: dict, workdir: str) -> None:
     ax.set_title(f"N sweep, {out['dataset']} ({set_name})")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(os.path.join(workdir, "nsweep.png"), dpi=120)
+    io_util.atomic_savefig(fig, os.path.join(workdir, "nsweep.png"), dpi=120)
     plt.close(fig)

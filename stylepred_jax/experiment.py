@@ -135,10 +135,23 @@ def resolve_loss(config) -> str:
   return model_spec(config.model.name).loss if config.train.loss == "auto" else config.train.loss
 
 
-class MetricsLog:
-  """WORKDIR/metrics.jsonl: on resume at step s, records after s are dropped first."""
+def _tb_tag(key: str) -> str:
+  if key == "loss" or key.startswith("l_"):
+    return f"loss/{key}"
+  if key in ("p_teacher", "learning_rate"):
+    return f"schedule/{key}"
+  return f"val/{key}" if key.startswith("val_") else f"train/{key}"
 
-  def __init__(self, workdir: str, start: int):
+
+class MetricsLog:
+  """WORKDIR/metrics.jsonl: on resume at step s, records after s are dropped first.
+
+  With `tensorboard` and tensorboardX installed, the same scalars also go to
+  TensorBoard event files in WORKDIR (`tensorboard --logdir WORKDIR`); a resumed
+  run purges the events past step s, as metrics.jsonl does.
+  """
+
+  def __init__(self, workdir: str, start: int, tensorboard: bool = False):
     self.path = os.path.join(workdir, "metrics.jsonl")
     kept = []
     if os.path.exists(self.path):
@@ -152,14 +165,28 @@ class MetricsLog:
             kept.append(json.dumps(rec))
     io_util.atomic_write_text(self.path, "".join(k + "\n" for k in kept))
     self._f = open(self.path, "a", encoding="utf-8")
+    self._tb = None
+    if tensorboard:
+      try:
+        from tensorboardX import SummaryWriter
+      except ImportError:
+        logging.info("tensorboardX not installed (the viz extra): no TensorBoard events")
+      else:
+        self._tb = SummaryWriter(workdir, purge_step=start + 1 if start else None, flush_secs=30)
 
   def write(self, rec: dict) -> None:
     clean, _ = io_util.to_strict_json(rec)
     self._f.write(json.dumps(clean, allow_nan=False) + "\n")
     self._f.flush()
+    if self._tb is not None:
+      for k, v in clean.items():
+        if k != "step" and isinstance(v, (int, float)) and not isinstance(v, bool):
+          self._tb.add_scalar(_tb_tag(k), v, int(clean["step"]))
 
   def close(self) -> None:
     self._f.close()
+    if self._tb is not None:
+      self._tb.close()
 
 
 def _finite_tree(tree) -> bool:
@@ -237,7 +264,7 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None,
     stop_after = int(c.train.stop_after)
   end = run.num_steps if stop_after is None else min(run.num_steps, stop_after)
   log_every, ckpt_every = int(c.train.log_every), int(c.train.checkpoint_every)
-  mlog = MetricsLog(workdir, start) if parallel.is_writer() else None
+  mlog = MetricsLog(workdir, start, bool(c.train.tensorboard)) if parallel.is_writer() else None
   meta_static = describe(exp)
   t0, s0, skipped = time.time(), start, 0
   batches = sampler.iterate(start)

@@ -6,6 +6,7 @@ full disk, a kill) sees the old file or the new one, never a torn one.
 """
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
@@ -22,6 +23,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> str:
   os.makedirs(d, exist_ok=True)
   fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=d)
   try:
+    os.fchmod(fd, _FILE_MODE)
     with os.fdopen(fd, "wb") as f:
       f.write(data)
       f.flush()
@@ -32,6 +34,44 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> str:
       os.unlink(tmp)
     raise
   return path
+
+
+def _umask() -> int:
+  m = os.umask(0)
+  os.umask(m)
+  return m
+
+
+_FILE_MODE = 0o666 & ~_umask()     # what open(path, "w") would give (mkstemp gives 0600)
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike):
+  """For writers that want a file name (e.g. matplotlib's GIF writer): yields a temporary
+  path in the destination's directory, then fsyncs it and moves it over `path`."""
+  path = os.fspath(path)
+  d = os.path.dirname(os.path.abspath(path))
+  os.makedirs(d, exist_ok=True)
+  base, ext = os.path.splitext(os.path.basename(path))
+  fd, tmp = tempfile.mkstemp(prefix="." + base + ".", suffix=".tmp" + ext, dir=d)
+  os.close(fd)
+  try:
+    yield tmp
+    os.chmod(tmp, _FILE_MODE)
+    with open(tmp, "rb+") as f:
+      os.fsync(f.fileno())
+    os.replace(tmp, path)
+  finally:
+    if os.path.exists(tmp):
+      os.unlink(tmp)
+
+
+def atomic_savefig(fig, path: str | os.PathLike, **kwargs) -> str:
+  """`fig.savefig` through an in-memory buffer and `atomic_write_bytes`."""
+  buf = io.BytesIO()
+  fmt = os.path.splitext(os.fspath(path))[1].lstrip(".") or "png"
+  fig.savefig(buf, format=fmt, **kwargs)
+  return atomic_write_bytes(path, buf.getvalue())
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> str:

@@ -11,7 +11,7 @@
 A later run compares its config with `config.json` before it touches
 anything. `model.*`, `data.*` (except paths) and `seed` may never change;
 `train.*` may with `--config.allow_config_change=True`; `eval.*`, `mesh.*`,
-`train.stop_after` and the logging/checkpoint cadence are free.
+`train.stop_after`, the logging/checkpoint cadence and `train.tensorboard` are free.
 """
 from __future__ import annotations
 
@@ -24,7 +24,8 @@ from stylepred_jax.errors import ConfigError
 
 FREE_PREFIXES = ("eval.", "mesh.")
 FREE_KEYS = {"allow_config_change", "data.root", "data.cache_dir", "train.log_every",
-             "train.checkpoint_every", "train.max_to_keep", "train.val_every", "train.stop_after"}
+             "train.checkpoint_every", "train.max_to_keep", "train.val_every", "train.stop_after",
+             "train.tensorboard"}
 NEVER_PREFIXES = ("model.", "data.", "seed")
 
 

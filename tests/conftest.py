@@ -51,3 +51,22 @@ def h36m_cache(tmp_path_factory):
 def stylized_root(tmp_path_factory):
   """The shared Bandai stylized walking archives (bandai1-walk/, bandai2-walk/)."""
   return _unpack(tmp_path_factory, "stylized", "bandai*-walk.tar.xz")
+
+
+def run_experiment(module: str, *args: str, timeout: int = 300,
+                   config: str | None = "configs/synthetic.py:smoke"):
+  """`python -m experiments.<module> --config=CONFIG ARGS` from the repo root."""
+  import subprocess
+  return subprocess.run([sys.executable, "-m", f"experiments.{module}",
+                         *([f"--config={config}"] if config else []), *args],
+                        cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def smoke_workdir(tmp_path_factory):
+  """A workdir trained once per session with `experiments.train` on the smoke config.
+  Tests that read it must not modify what they did not write."""
+  w = tmp_path_factory.mktemp("smoke_run") / "w"
+  out = run_experiment("train", f"--workdir={w}")
+  assert out.returncode == 0, out.stderr[-2000:]
+  return w

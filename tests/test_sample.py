@@ -1,8 +1,5 @@
 """Multi-future sampling from the GMM latent."""
 import json
-import pathlib
-import subprocess
-import sys
 
 import chex
 import jax
@@ -14,7 +11,7 @@ from stylepred_jax.configs.base import get_base_config
 from stylepred_jax.layout import paper_layout
 from stylepred_jax.models import build_model
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from conftest import run_experiment
 
 
 def test_sample_futures_shapes_diversity_and_temperature():
@@ -37,13 +34,9 @@ def test_sample_futures_shapes_diversity_and_temperature():
   assert sample._sample._cache_size() == 2                           # jitted: one trace per model
 
 
-def test_experiments_sample_on_the_smoke_config(tmp_path):
-  w = tmp_path / "w"
-  run = lambda mod, *a: subprocess.run([sys.executable, "-m", mod, "--config=configs/synthetic.py:smoke",
-                                        f"--workdir={w}", *a], cwd=ROOT, capture_output=True,
-                                       text=True, timeout=300)
-  assert run("experiments.train").returncode == 0
-  out = run("experiments.sample", "--num_samples=4", "--windows_per_label=2")
+def test_experiments_sample_on_the_smoke_config(smoke_workdir):
+  w = smoke_workdir
+  out = run_experiment("sample", f"--workdir={w}", "--num_samples=4", "--windows_per_label=2")
   assert out.returncode == 0, out.stderr[-2000:]
   res = json.load(open(w / "samples" / "samples.json"))
   assert len(res["best_of_s"]) == 6 and res["apd_diversity"] > 0

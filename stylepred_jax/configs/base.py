@@ -74,6 +74,7 @@ def get_base_config() -> ml_collections.ConfigDict:
   t.val_windows = 32              # val windows per label
   t.loss_weights = ml_collections.ConfigDict(dict(kl=0.1, pre=1.0, recon=0.2, smooth=0.05))
   t.log_every = 100
+  t.tensorboard = True            # TensorBoard events beside metrics.jsonl (tensorboardX, the viz extra; off without it)
   t.checkpoint_every = 1000
   t.max_to_keep = 3
 

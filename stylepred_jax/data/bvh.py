@@ -106,8 +106,9 @@ class BVHMotion:
     return out
 
 
-def forward_kinematics(motion: BVHMotion) -> np.ndarray:
-  """World positions of every joint, (F, J, 3), float64."""
+def forward_kinematics(motion: BVHMotion, end_sites: bool = False) -> np.ndarray:
+  """World positions of every joint, (F, J, 3), float64; with `end_sites`, the End
+  Sites follow as (F, J + E, 3), in increasing joint order (as `bones` numbers them)."""
   rot = motion.local_rotmats()
   trans = motion.local_translations()
   f, j = rot.shape[:2]
@@ -120,7 +121,39 @@ def forward_kinematics(motion: BVHMotion) -> np.ndarray:
     else:
       world_r[:, k] = world_r[:, p] @ rot[:, k]
       world_p[:, k] = world_p[:, p] + np.einsum("fab,fb->fa", world_r[:, p], trans[:, k])
-  return world_p
+  if not end_sites:
+    return world_p
+  ends = [world_p[:, k] + world_r[:, k] @ motion.end_sites[k] for k in sorted(motion.end_sites)]
+  return np.concatenate([world_p] + [e[:, None] for e in ends], 1)
+
+
+def template(joint_names, parents, offsets, end_sites=None, fps: float = 25.0,
+             rotation_order: str = "ZXY") -> BVHMotion:
+  """A one-frame rest-pose skeleton: the root with 3 position and 3 rotation channels,
+  every other joint with 3 rotation channels (`rotation_order`), all values 0.
+
+  Datasets without BVH files of their own (synthetic, Human3.6M) describe their
+  kinematic tree this way, so FK, plotting and BVH export have one path.
+  """
+  rot = tuple(f"{a}rotation" for a in rotation_order)
+  chans = [POSITION_CHANNELS + rot if p < 0 else rot for p in parents]
+  offsets = np.asarray(offsets, np.float64).reshape(len(joint_names), 3)
+  return BVHMotion(list(joint_names), [int(p) for p in parents], offsets, chans,
+                   {int(k): np.asarray(v, np.float64) for k, v in (end_sites or {}).items()},
+                   1.0 / float(fps), np.zeros((1, sum(len(c) for c in chans))))
+
+
+def bones(motion: BVHMotion, end_sites: bool = False, min_length: float = 1e-9
+          ) -> list[tuple[int, int]]:
+  """(parent, child) pairs with a non-zero rest offset: the segments a skeleton plot draws.
+  With `end_sites`, End Site k is point J + (its rank), as `forward_kinematics` orders them."""
+  j = len(motion.parents)
+  out = [(p, k) for k, p in enumerate(motion.parents)
+         if p >= 0 and float(np.linalg.norm(motion.offsets[k])) > min_length]
+  if end_sites:
+    out += [(k, j + e) for e, k in enumerate(sorted(motion.end_sites))
+            if float(np.linalg.norm(motion.end_sites[k])) > min_length]
+  return out
 
 
 # ---------------------------------------------------------------------------- reading

@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 
-from stylepred_jax.data import bvh, stylized
+from stylepred_jax.data import bvh
 from stylepred_jax.data.pipeline import sample_windows
 from stylepred_jax.rollout import make_predict_fn
 from stylepred_jax.experiment import restore_params, setup
@@ -13,9 +13,10 @@ from stylepred_jax.experiment import restore_params, setup
 
 def export(config, workdir: str, out: str, per_style: int) -> list[str]:
   exp = setup(config, workdir)
-  skeleton = exp.dataset.skeleton
-  if skeleton is None:
-    raise ValueError(f"config.data.name={config.data.name!r}: export needs a BVH dataset (stylized)")
+  to_motion = exp.dataset.to_motion
+  if to_motion is None:
+    raise ValueError(f"config.data.name={config.data.name!r}: this dataset has no kinematic tree "
+                     f"(MotionDataset.to_motion), so it cannot be exported as BVH")
   params, _ = restore_params(exp, workdir)
   predict = make_predict_fn(exp.model)
   past, horizon = int(config.eval.past), int(config.eval.horizon)
@@ -29,7 +30,7 @@ def export(config, workdir: str, out: str, per_style: int) -> list[str]:
     style = exp.dataset.label_names[lab]
     for kind, fut in (("pred", pred[i]), ("gt", wins[i, past:])):
       frames = np.concatenate([wins[i, :past], fut], 0)
-      motion = stylized.from_frames(frames, exp.dataset.layout, skeleton, fps=exp.dataset.fps)
+      motion = to_motion(frames)
       p = os.path.join(out, f"{style}_{i:03d}_{kind}.bvh")
       bvh.write(motion, p)
       paths.append(p)

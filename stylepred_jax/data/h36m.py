@@ -31,6 +31,21 @@ SRNN_SEED = 1234567890
 CACHE_VERSION = 1
 FPS = 25.0
 
+# The 32-joint kinematic tree of the Martinez exp-map format (parent per joint,
+# rest offsets in mm, y up), as in Martinez et al.'s forward kinematics. Several
+# joints have zero offsets (duplicates of their parent); plots skip those bones.
+PARENTS = (-1, 0, 1, 2, 3, 4, 0, 6, 7, 8, 9, 0, 11, 12, 13, 14, 12, 16, 17, 18, 19, 20, 19, 22,
+           12, 24, 25, 26, 27, 28, 27, 30)
+OFFSETS_MM = (
+    (0, 0, 0), (-132.948591, 0, 0), (0, -442.894612, 0), (0, -454.206447, 0),
+    (0, 0, 162.767078), (0, 0, 74.999437), (132.948826, 0, 0), (0, -442.894413, 0),
+    (0, -454.206590, 0), (0, 0, 162.767426), (0, 0, 74.999948), (0, 0.1, 0),
+    (0, 233.383263, 0), (0, 257.077681, 0), (0, 121.134938, 0), (0, 115.002227, 0),
+    (0, 257.077681, 0), (0, 151.034226, 0), (0, 278.882773, 0), (0, 251.733451, 0),
+    (0, 0, 0), (0, 0, 99.999627), (0, 100.000188, 0), (0, 0, 0),
+    (0, 257.077681, 0), (0, 151.031437, 0), (0, 278.892924, 0), (0, 251.728680, 0),
+    (0, 0, 0), (0, 0, 99.999888), (0, 137.499922, 0), (0, 0, 0))
+
 
 class H36MFileError(DataFileError):
   """A missing or malformed Human3.6M file; the message names the file (and line)."""
@@ -136,6 +151,30 @@ def layout() -> FrameLayout:
       scored_joints=tuple(range(1, 32)))
 
 
+def skeleton(fps: float = FPS):
+  """The Martinez tree as a rest-pose BVH template (`data.bvh.template`), joints named as `layout()`."""
+  from stylepred_jax.data import bvh
+  return bvh.template(layout().joint_names, PARENTS, OFFSETS_MM, fps=fps)
+
+
+def to_motion(frames: np.ndarray, fps: float = FPS, frame_layout: FrameLayout | None = None):
+  """Raw frames (T, D) in `layout()` -> a `bvh.BVHMotion` on `skeleton()`.
+
+  Martinez's kinematics multiply row vectors (`x_child = offset @ R_parent +
+  x_parent`, `R_child = R_local @ R_parent`), i.e. column-vector FK with the
+  transposed local rotations; the exp-maps are negated (R(-w) = R(w)^T) so
+  the standard BVH kinematics give the same positions. Martinez's `fkl` also
+  adds each joint's exp-map values (radians) to its offset (mm) and ignores the
+  global translation; neither is reproduced (a < 4 mm difference per joint).
+  """
+  from stylepred_jax.data.stylized import from_frames
+  lay = frame_layout or layout()
+  f = np.array(frames, np.float64)
+  idx = lay.rotation_index().reshape(-1)
+  f[:, idx] = -f[:, idx]
+  return from_frames(f, lay, skeleton(fps), fps=fps)
+
+
 def file_path(root, subject: int, action: str, subaction: int) -> pathlib.Path:
   return pathlib.Path(root) / f"S{subject}" / f"{action}_{subaction}.txt"
 
@@ -224,4 +263,5 @@ def build(cfg) -> MotionDataset:
     labels[split] = [actions.index(k[1]) for k in keys]
     names[split] = [f"S{k[0]}/{k[1]}_{k[2]}" for k in keys]
   return MotionDataset(name="h36m", layout=layout(), fps=FPS, label_names=actions,
-                       clips=clips, labels=labels, names=names, missing_files=missing_all)
+                       clips=clips, labels=labels, names=names, missing_files=missing_all,
+                       skeleton=skeleton(), to_motion=to_motion)

@@ -9,7 +9,7 @@ epoch: epochs are 1/num_epochs of a run, `train.RunLength`.)
 from __future__ import annotations
 
 import dataclasses
-from typing import Iterator, Sequence
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -32,7 +32,9 @@ class MotionDataset:
   `clips[split]` is a list of (T_i, D) float32 arrays in `layout` order,
   `labels[split]` the style (or action) index of each clip, `names[split]`
   a human-readable id per clip; `missing_files` lists expected files that
-  were not found; `skeleton` is the BVH template of BVH-based datasets.
+  were not found; `skeleton` is the dataset's kinematic tree as a BVH
+  template and `to_motion(frames)` turns raw (T, D) frames in `layout` into a
+  `bvh.BVHMotion` on it (forward kinematics, plots, BVH export).
   """
   name: str
   layout: FrameLayout
@@ -43,6 +45,7 @@ class MotionDataset:
   names: dict[str, list[str]]
   missing_files: list[str] = dataclasses.field(default_factory=list)
   skeleton: object = None
+  to_motion: Callable[[np.ndarray], object] | None = None
   label_one_hot: bool = False
   raw_columns: tuple[int, ...] = ()   # columns the normaliser passes through unscaled (one-hot)
 

@@ -12,6 +12,7 @@ exp-maps are kept continuous across frames (`rotations.unwrap_expmap`: no
 """
 from __future__ import annotations
 
+import functools
 import os
 import pathlib
 import re
@@ -151,7 +152,8 @@ def from_frames(frames: np.ndarray, layout: FrameLayout, skeleton: bvh.BVHMotion
                 fps: float = 25.0) -> bvh.BVHMotion:
   """Frames in `layout` back to BVH channels on `skeleton`'s hierarchy.
 
-  Joints not in the layout take the skeleton's first-frame channel values;
+  Columns outside the layout (e.g. a label one-hot) are ignored. Joints not
+  in the layout take the skeleton's first-frame channel values;
   the root's local channels are solved from its world pose through the
   (static) joints above it. Rotations are written in each joint's own
   channel order.
@@ -164,7 +166,10 @@ def from_frames(frames: np.ndarray, layout: FrameLayout, skeleton: bvh.BVHMotion
     raise ValueError(f"from_frames: layout joint not in the skeleton: {e}") from None
   root, joints = idx[0], idx[1:]
   t = len(frames)
-  rots = rotations.expmap_to_rotmat(frames[:, 6:].reshape(t, -1, 3))          # (T, 1 + J, 3, 3)
+  rot_idx = layout.rotation_index()
+  if (rot_idx < 0).any() or any(c < 0 for c in layout.root_pos):
+    raise ValueError("from_frames: the layout must be a full frame layout (no dropped columns)")
+  rots = rotations.expmap_to_rotmat(frames[:, rot_idx])                          # (T, 1 + J, 3, 3)
   pos = frames[:, list(layout.root_pos)]
   tmpl = bvh.BVHMotion(skeleton.joint_names, skeleton.parents, skeleton.offsets, skeleton.channels,
                        skeleton.end_sites, skeleton.frame_time, skeleton.values[:1])
@@ -261,4 +266,4 @@ def build(cfg) -> MotionDataset:
       clips={k: [frames[keep[i]] for i in v] for k, v in split.items()},
       labels={k: [labels[i] for i in v] for k, v in split.items()},
       names={k: [clips[keep[i]][0].name for i in v] for k, v in split.items()},
-      skeleton=ref)
+      skeleton=ref, to_motion=functools.partial(from_frames, layout=layout, skeleton=ref, fps=fps))

@@ -10,6 +10,7 @@ per-joint noise, so a style is a distribution, not a single curve.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -20,6 +21,21 @@ from stylepred_jax.layout import FrameLayout, paper_layout
 JOINTS = ("hips", "spine", "chest", "neck", "head",
           "l_shoulder", "l_elbow", "r_shoulder", "r_elbow",
           "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle")
+
+# The generator's kinematic tree (metres, y up, the body facing +z, its left
+# at +x): hip flexion, knee bend and spine lean are rotations about local x, as
+# `generate_clip` writes them. Used for forward kinematics, plots and BVH export.
+PARENTS = (-1, 0, 1, 2, 3, 2, 5, 2, 7, 0, 9, 10, 0, 12, 13)
+OFFSETS = ((0, 0, 0), (0, 0.10, 0), (0, 0.20, 0), (0, 0.22, 0), (0, 0.10, 0),
+           (0.18, 0.18, 0), (0, -0.28, 0), (-0.18, 0.18, 0), (0, -0.28, 0),
+           (0.09, -0.05, 0), (0, -0.42, 0), (0, -0.42, 0),
+           (-0.09, -0.05, 0), (0, -0.42, 0), (0, -0.42, 0))
+END_SITES = {4: (0, 0.15, 0), 6: (0, -0.25, 0), 8: (0, -0.25, 0),
+             11: (0, -0.05, 0.12), 14: (0, -0.05, 0.12)}
+# The generator moves the root along +x while the body faces +z; `to_motion`
+# turns the trajectory a quarter turn about the vertical so the figure walks
+# forward (x -> z, z -> -x). Rotations are untouched.
+_TRAJECTORY_TO_BODY = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +66,22 @@ STYLES: dict[str, Style] = {
 def layout() -> FrameLayout:
   """Synthetic frames: [pos(3), vel(3), 15 joints x exp-map(3)] = 51-D."""
   return paper_layout(JOINTS, root_orientation_joint=0)
+
+
+def skeleton(fps: float = 25.0):
+  """The generator's tree as a rest-pose BVH template (`data.bvh.template`)."""
+  from stylepred_jax.data import bvh
+  return bvh.template(JOINTS, PARENTS, OFFSETS, END_SITES, fps)
+
+
+def to_motion(frames: np.ndarray, fps: float = 25.0, frame_layout: FrameLayout | None = None):
+  """Raw synthetic frames (T, D) -> a `bvh.BVHMotion` on `skeleton()`."""
+  from stylepred_jax.data.stylized import from_frames
+  lay = frame_layout or layout()
+  f = np.array(frames, np.float64)
+  pos = list(lay.root_pos)
+  f[:, pos] = f[:, pos] @ _TRAJECTORY_TO_BODY.T
+  return from_frames(f, lay, skeleton(fps), fps=fps)
 
 
 def _smooth_noise(rng: np.random.Generator, t: np.ndarray, n: int, scale: float) -> np.ndarray:
@@ -136,4 +168,6 @@ def build(cfg) -> MotionDataset:
       name="synthetic", layout=layout(), fps=float(cfg.fps), label_names=names,
       clips={k: [clips[i] for i in v] for k, v in split.items()},
       labels={k: [labels[i] for i in v] for k, v in split.items()},
-      names={k: [ids[i] for i in v] for k, v in split.items()})
+      names={k: [ids[i] for i in v] for k, v in split.items()},
+      skeleton=skeleton(float(cfg.fps)),
+      to_motion=functools.partial(to_motion, fps=float(cfg.fps)))

@@ -1,0 +1,121 @@
+"""Figures of predicted motion (paper Fig. 3): skeleton strips and animated GIFs (docs/figures.md).
+
+Every dataset describes its kinematic tree (`MotionDataset.to_motion`, a BVH
+template), so one forward-kinematics path serves all of them. Poses are drawn
+with y up; each pose is shifted horizontally by the ground truth's root at the
+same frame, so a prediction's drift stays visible while the figure stays in
+frame. Prediction solid, ground truth dotted. Needs matplotlib (the `viz` extra).
+"""
+from __future__ import annotations
+
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from stylepred_jax import io_util
+from stylepred_jax.data import bvh
+
+COLORS = ("tab:red", "tab:blue", "tab:green")
+
+
+def skeleton_points(to_motion: Callable[[np.ndarray], bvh.BVHMotion], frames: np.ndarray
+                    ) -> tuple[np.ndarray, list[tuple[int, int]]]:
+  """Raw (T, D) frames -> ((T, P, 3) joint and End Site positions, bones as point pairs)."""
+  m = to_motion(np.asarray(frames))
+  return bvh.forward_kinematics(m, end_sites=True), bvh.bones(m, end_sites=True)
+
+
+def _centre(points: np.ndarray, ref: np.ndarray) -> np.ndarray:
+  """Subtract the reference's root (point 0) horizontal position (x, z) frame by frame."""
+  shift = np.zeros_like(ref[:, :1])
+  shift[..., 0], shift[..., 2] = ref[:, :1, 0], ref[:, :1, 2]
+  return points - shift
+
+
+def _limits(*arrays: np.ndarray):
+  pts = np.concatenate([a.reshape(-1, 3) for a in arrays])
+  lo, hi = pts.min(0), pts.max(0)
+  mid, half = (lo + hi) / 2, (hi - lo).max() / 2 * 1.05
+  return [(m - half, m + half) for m in mid]
+
+
+def _draw(ax, pts: np.ndarray, bones, color: str, style: str, lw: float = 1.6, alpha: float = 1.0):
+  for a, b in bones:
+    # matplotlib's 3-D axes put their z up: draw (x, z, y) so the data's y is vertical.
+    ax.plot([pts[a, 0], pts[b, 0]], [pts[a, 2], pts[b, 2]], [pts[a, 1], pts[b, 1]],
+            style, color=color, lw=lw, alpha=alpha)
+
+
+def _setup_axes(ax, lims, title: str):
+  (x0, x1), (y0, y1), (z0, z1) = lims
+  ax.set_xlim(x0, x1), ax.set_ylim(z0, z1), ax.set_zlim(y0, y1)
+  ax.set_box_aspect((1, 1, 1))
+  ax.view_init(elev=12, azim=-60)
+  ax.set_xticks([]), ax.set_yticks([]), ax.set_zticks([])
+  ax.set_title(title, fontsize=8)
+
+
+def pose_strip(path: str, gt: np.ndarray, preds: Mapping[str, np.ndarray], bones,
+               frames: Sequence[int], frame_titles: Sequence[str], title: str = "") -> None:
+  """PNG: one row per method, one column per chosen future frame.
+
+  gt: (H, P, 3) ground-truth future points; preds[name]: (H, P, 3) predicted.
+  """
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+  g = _centre(gt, gt)
+  ps = {k: _centre(v, gt) for k, v in preds.items()}
+  sel = list(frames)
+  lims = _limits(g[sel], *(p[sel] for p in ps.values()))
+  fig = plt.figure(figsize=(1.9 * len(sel), 2.3 * len(ps) + 0.4))
+  for r, (name, p) in enumerate(ps.items()):
+    for c, (f, ft) in enumerate(zip(sel, frame_titles)):
+      ax = fig.add_subplot(len(ps), len(sel), r * len(sel) + c + 1, projection="3d")
+      _draw(ax, g[f], bones, "black", ":", lw=1.3)
+      _draw(ax, p[f], bones, COLORS[r % len(COLORS)], "-")
+      _setup_axes(ax, lims, f"{name}\n{ft}" if c == 0 else ft)
+  if title:
+    fig.suptitle(title + "   (solid: prediction, dotted: ground truth)", fontsize=9)
+  fig.tight_layout()
+  io_util.atomic_savefig(fig, path, dpi=110)
+  plt.close(fig)
+
+
+def animation_gif(path: str, past: np.ndarray, gt: np.ndarray, preds: Mapping[str, np.ndarray],
+                  bones, fps: float, title: str = "") -> None:
+  """GIF: the past (grey), then each method's prediction (solid) over the ground truth (dotted).
+
+  past: (T0, P, 3); gt and preds[name]: (H, P, 3). Methods side by side.
+  """
+  import matplotlib
+  matplotlib.use("Agg")
+  import matplotlib.pyplot as plt
+  from matplotlib.animation import FuncAnimation, PillowWriter
+  ref = np.concatenate([past, gt])
+  seq_gt = _centre(ref, ref)
+  seqs = {k: _centre(np.concatenate([past, v]), ref) for k, v in preds.items()}
+  lims = _limits(seq_gt, *seqs.values())
+  t0 = len(past)
+  fig = plt.figure(figsize=(3.0 * len(seqs), 3.3))
+  axes = [fig.add_subplot(1, len(seqs), i + 1, projection="3d") for i in range(len(seqs))]
+
+  def update(t):
+    for i, (ax, (name, s)) in enumerate(zip(axes, seqs.items())):
+      ax.cla()
+      if t < t0:
+        _draw(ax, seq_gt[t], bones, "dimgray", "-")
+        when = f"past {(t - t0 + 1) * 1000 / fps:+.0f} ms"
+      else:
+        _draw(ax, seq_gt[t], bones, "black", ":", lw=1.3)
+        _draw(ax, s[t], bones, COLORS[i % len(COLORS)], "-")
+        when = f"future +{(t - t0 + 1) * 1000 / fps:.0f} ms"
+      _setup_axes(ax, lims, f"{name}: {when}")
+    if title:
+      fig.suptitle(title, fontsize=9)
+    return []
+
+  anim = FuncAnimation(fig, update, frames=len(seq_gt), blit=False)
+  with io_util.atomic_output(path) as tmp:
+    anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(fps)))), dpi=80)
+  plt.close(fig)
