@@ -42,7 +42,8 @@ def main(argv):
     ax.set_xlabel("step")
     if title == "loss terms":
       ax.set_yscale("log")
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+      ax.legend(fontsize=7)
   fig.tight_layout()
   io_util.atomic_savefig(fig, os.path.join(_WORKDIR.value, "curves.png"), dpi=110)
   print(f"wrote {_WORKDIR.value}/curves.png and curves.csv")

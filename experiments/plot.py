@@ -50,9 +50,11 @@ def _window(exp, config):
 
 
 def _data_keys(config) -> dict:
-  """The data config as JSON values (tuples and lists alike), the one-hot switch aside."""
+  """The data config as JSON values (tuples and lists alike), without the keys that change
+  what a model sees but not the windows (the label one-hot, root velocity hidden from RNNs)."""
   d = json.loads(json.dumps(config.data.to_dict()))
-  d.pop("label_one_hot", None)
+  for k in ("label_one_hot", "root_velocity"):
+    d.pop(k, None)
   return d
 
 
@@ -83,9 +85,10 @@ def _body():
     x = append_one_hot(base, int(ws.labels[i]), len(ws.label_names)) \
         if p.config.data.label_one_hot else base
     preds[name] = p.predict(x[:, :ws.past], ws.horizon)[0, :, :base.shape[-1]]
-  past_pts, bones = plotting.skeleton_points(ds.to_motion, base[0, :ws.past])
-  gt_pts, _ = plotting.skeleton_points(ds.to_motion, base[0, ws.past:])
-  pred_pts = {k: plotting.skeleton_points(ds.to_motion, v)[0] for k, v in preds.items()}
+  root = ds.layout.joint_names[0]
+  past_pts, bones = plotting.skeleton_points(ds.to_motion, base[0, :ws.past], root)
+  gt_pts, _ = plotting.skeleton_points(ds.to_motion, base[0, ws.past:], root)
+  pred_pts = {k: plotting.skeleton_points(ds.to_motion, v, root)[0] for k, v in preds.items()}
   hms = [h for h in metrics.HORIZONS_MS if h * ws.fps / 1000.0 <= ws.horizon + 1e-9]
   frames = list(metrics.horizon_frames(ws.fps, hms))
   out = _OUT.value or os.path.join(FLAGS.workdir, "plots")

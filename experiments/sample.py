@@ -4,9 +4,11 @@
       [--num_samples=10] [--windows_per_label=4] [--weight_temperature=1] [--sigma_temperature=1]
 
 Writes DIR/samples/samples.npz (raw futures, (S, B, T, D)), samples.json
-(best-of-S and mean-of-S Euler error at each horizon, APD diversity, NPSS of
-the samples, and the same for the deterministic mean prediction) and, with
-matplotlib, fan.png (the futures of one joint angle).
+(best-of-S and mean-of-S Euler error at each horizon with cluster-bootstrap
+CIs over clips, APD diversity in Euler radians, NPSS of the samples, and the
+same for the deterministic mixture-mean prediction) and, with matplotlib,
+fan.png (the futures of one joint angle). docs/sampling.md says what the
+numbers mean and what the deterministic prediction trades against samples.
 """
 import os
 
@@ -48,15 +50,21 @@ def _body():
   err = np.stack([np.asarray(metrics.euler_error(r, gt, p.layout, ws.wrap_euler)) for r in raw])
   mean_err = np.asarray(metrics.euler_error(mean_pred, gt, p.layout, ws.wrap_euler))
   e_gt = np.asarray(metrics.to_euler(gt, p.layout))
+  e_s = np.stack([np.asarray(metrics.to_euler(r, p.layout)) for r in raw])      # (S, B, T, E)
+  e_det = np.asarray(metrics.to_euler(mean_pred, p.layout))
+  if ws.wrap_euler:                 # as the evaluation does: NPSS on angles unwrapped over time
+    e_gt, e_s, e_det = (np.unwrap(np.asarray(a, np.float64), axis=-2) for a in (e_gt, e_s, e_det))
+  summ = lambda e: metrics.summarize(e, frames, ws.clusters, int(cc.eval.seed))
   res = {"num_samples": _N.value, "windows": int(len(gt)), "horizons_ms": hms, "unit": "radians",
+         "n_clusters": int(len(np.unique(ws.clusters))),
          "weight_temperature": _TW.value, "sigma_temperature": _TS.value,
-         "best_of_s": err.min(0)[:, frames].mean(0).tolist(),
-         "mean_of_s": err.mean(0)[:, frames].mean(0).tolist(),
-         "deterministic": mean_err[:, frames].mean(0).tolist(),
-         "apd_diversity": float(sample.apd(raw).mean()),
-         "npss_samples": float(np.mean([metrics.npss(np.asarray(metrics.to_euler(r, p.layout)), e_gt)
-                                        for r in raw])),
-         "npss_deterministic": metrics.npss(np.asarray(metrics.to_euler(mean_pred, p.layout)), e_gt)}
+         "best_of_s": summ(err.min(0)), "mean_of_s": summ(err.mean(0)),
+         "deterministic": summ(mean_err),
+         # Diversity in the metric's own space: Euler angles of the scored joints (radians),
+         # the L2 distance between two whole futures, averaged over pairs and windows.
+         "apd_diversity_rad": float(sample.apd(e_s).mean()),
+         "npss_samples": float(np.mean([metrics.npss(e, e_gt) for e in e_s])),
+         "npss_deterministic": metrics.npss(e_det, e_gt)}
   out = os.path.join(wd, "samples")
   io_util.atomic_savez(os.path.join(out, "samples.npz"), samples=raw.astype(np.float32),
                        ground_truth=gt.astype(np.float32), past=ws.windows[:, :ws.past],

@@ -18,11 +18,26 @@ from stylepred_jax.data import bvh
 COLORS = ("tab:red", "tab:blue", "tab:green")
 
 
-def skeleton_points(to_motion: Callable[[np.ndarray], bvh.BVHMotion], frames: np.ndarray
-                    ) -> tuple[np.ndarray, list[tuple[int, int]]]:
-  """Raw (T, D) frames -> ((T, P, 3) joint and End Site positions, bones as point pairs)."""
+def skeleton_points(to_motion: Callable[[np.ndarray], bvh.BVHMotion], frames: np.ndarray,
+                    root: str | None = None) -> tuple[np.ndarray, list[tuple[int, int]]]:
+  """Raw (T, D) frames -> ((T, P, 3) joint and End Site positions, bones as point pairs).
+
+  `root` names the animated root (the layout's first joint); the points are
+  reordered so it is point 0, and the static joints above it (e.g. Bandai's
+  `joint_Root` on the floor) are left out of the bones.
+  """
   m = to_motion(np.asarray(frames))
-  return bvh.forward_kinematics(m, end_sites=True), bvh.bones(m, end_sites=True)
+  pts = bvh.forward_kinematics(m, end_sites=True)
+  bones = bvh.bones(m, end_sites=True)
+  r = m.joint_names.index(root) if root is not None else 0
+  above, k = set(), m.parents[r]
+  while k >= 0:
+    above.add(k)
+    k = m.parents[k]
+  bones = [(a, b) for a, b in bones if a not in above]
+  order = [r] + [i for i in range(pts.shape[1]) if i != r]
+  where = {old: new for new, old in enumerate(order)}
+  return pts[:, order], [(where[a], where[b]) for a, b in bones]
 
 
 def _centre(points: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -32,8 +47,10 @@ def _centre(points: np.ndarray, ref: np.ndarray) -> np.ndarray:
   return points - shift
 
 
-def _limits(*arrays: np.ndarray):
-  pts = np.concatenate([a.reshape(-1, 3) for a in arrays])
+def _limits(bones, *arrays: np.ndarray):
+  """A cube around the points the bones use, the same for every panel."""
+  used = sorted({i for b in bones for i in b})
+  pts = np.concatenate([a[..., used, :].reshape(-1, 3) for a in arrays])
   lo, hi = pts.min(0), pts.max(0)
   mid, half = (lo + hi) / 2, (hi - lo).max() / 2 * 1.05
   return [(m - half, m + half) for m in mid]
@@ -67,7 +84,7 @@ def pose_strip(path: str, gt: np.ndarray, preds: Mapping[str, np.ndarray], bones
   g = _centre(gt, gt)
   ps = {k: _centre(v, gt) for k, v in preds.items()}
   sel = list(frames)
-  lims = _limits(g[sel], *(p[sel] for p in ps.values()))
+  lims = _limits(bones, g[sel], *(p[sel] for p in ps.values()))
   fig = plt.figure(figsize=(1.9 * len(sel), 2.3 * len(ps) + 0.4))
   for r, (name, p) in enumerate(ps.items()):
     for c, (f, ft) in enumerate(zip(sel, frame_titles)):
@@ -95,7 +112,7 @@ def animation_gif(path: str, past: np.ndarray, gt: np.ndarray, preds: Mapping[st
   ref = np.concatenate([past, gt])
   seq_gt = _centre(ref, ref)
   seqs = {k: _centre(np.concatenate([past, v]), ref) for k, v in preds.items()}
-  lims = _limits(seq_gt, *seqs.values())
+  lims = _limits(bones, seq_gt, *seqs.values())
   t0 = len(past)
   fig = plt.figure(figsize=(3.0 * len(seqs), 3.3))
   axes = [fig.add_subplot(1, len(seqs), i + 1, projection="3d") for i in range(len(seqs))]
@@ -117,5 +134,5 @@ def animation_gif(path: str, past: np.ndarray, gt: np.ndarray, preds: Mapping[st
 
   anim = FuncAnimation(fig, update, frames=len(seq_gt), blit=False)
   with io_util.atomic_output(path) as tmp:
-    anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(fps)))), dpi=80)
+    anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(fps)))), dpi=100)
   plt.close(fig)

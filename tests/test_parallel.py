@@ -23,7 +23,8 @@ def _env(devices: int | None = None, **extra):
 
 
 def _train(workdir, devices, *extra, env=None, steps=STEPS):
-  cmd = [sys.executable, "-m", "experiments.train", "--config=configs/synthetic.py:smoke",
+  """Train only (`--noeval`): these tests compare training losses."""
+  cmd = [sys.executable, "-m", "experiments.train", "--config=configs/synthetic.py:smoke", "--noeval",
          f"--config.train.num_steps={steps}", "--config.train.log_every=1", f"--workdir={workdir}",
          *extra]
   return subprocess.run(cmd, cwd=ROOT, env=env or _env(devices), capture_output=True, text=True,
@@ -40,21 +41,33 @@ def _close(a, b, tol=1e-4):
     assert abs(x["loss"] - y["loss"]) <= tol * abs(y["loss"]), (x["step"], x["loss"], y["loss"])
 
 
+@pytest.fixture(scope="module")
+def ref1(tmp_path_factory):
+  """The smoke config's losses on one device (the reference of the tests below)."""
+  w = tmp_path_factory.mktemp("ref1") / "w"
+  out = _train(w, 1)
+  assert out.returncode == 0 and "devices: 1 (data)" in out.stderr, out.stderr[-2000:]
+  return w
+
+
 @pytest.mark.parametrize("preset", [[], ["--config.model.name=seq2seq", "--config.train.loss=mse",
                                          "--config.data.root_velocity=False"]])
-def test_eight_devices_give_the_one_device_losses(tmp_path, preset):
+def test_eight_devices_give_the_one_device_losses(tmp_path, preset, ref1):
   r8 = _train(tmp_path / "w8", 8, *preset)
-  r1 = _train(tmp_path / "w1", 8, "--config.mesh.data=1", *preset)
-  assert r8.returncode == 0 and r1.returncode == 0, (r8.stderr[-2000:], r1.stderr[-2000:])
-  assert "devices: 8 (data)" in r8.stderr and "devices: 1 (data)" in r1.stderr
-  a, b = _records(tmp_path / "w8"), _records(tmp_path / "w1")
+  assert r8.returncode == 0, r8.stderr[-2000:]
+  if preset:
+    w1 = tmp_path / "w1"
+    r1 = _train(w1, 8, "--config.mesh.data=1", *preset)
+    assert r1.returncode == 0 and "devices: 1 (data)" in r1.stderr, r1.stderr[-2000:]
+  else:
+    w1 = ref1
+  assert "devices: 8 (data)" in r8.stderr
+  a, b = _records(tmp_path / "w8"), _records(w1)
   assert {r["num_devices"] for r in a} == {8} and {r["num_devices"] for r in b} == {1}
   _close(a, b)
 
 
-def test_checkpoints_restore_across_device_counts(tmp_path):
-  ref1 = tmp_path / "ref1"
-  assert _train(ref1, 1).returncode == 0
+def test_checkpoints_restore_across_device_counts(tmp_path, ref1):
   for first, then in ((8, 1), (1, 8)):
     w = tmp_path / f"w{first}to{then}"
     assert _train(w, first, "--config.train.stop_after=3").returncode == 0

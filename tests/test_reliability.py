@@ -19,8 +19,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def _train_cmd(workdir, *extra):
+  """Train only (`--noeval`): these tests are about training, records and checkpoints."""
   return [sys.executable, "-m", "experiments.train", "--config=configs/synthetic.py:smoke",
-          f"--workdir={workdir}", *extra]
+          "--noeval", f"--workdir={workdir}", *extra]
 
 
 def _run(cmd, timeout=300):

@@ -39,8 +39,9 @@ def test_experiments_sample_on_the_smoke_config(smoke_workdir):
   out = run_experiment("sample", f"--workdir={w}", "--num_samples=4", "--windows_per_label=2")
   assert out.returncode == 0, out.stderr[-2000:]
   res = json.load(open(w / "samples" / "samples.json"))
-  assert len(res["best_of_s"]) == 6 and res["apd_diversity"] > 0
-  assert all(b <= m + 1e-9 for b, m in zip(res["best_of_s"], res["mean_of_s"]))
+  assert len(res["best_of_s"]["mean"]) == 6 and res["apd_diversity_rad"] > 0
+  assert res["best_of_s"]["n"] == 14 and res["best_of_s"]["n_clusters"] == 7
+  assert all(b <= m + 1e-9 for b, m in zip(res["best_of_s"]["mean"], res["mean_of_s"]["mean"]))
   import importlib.util
   if importlib.util.find_spec("matplotlib") is not None:            # the viz extra
     assert (w / "samples" / "fan.png").is_file()
