@@ -70,13 +70,24 @@ def _body():
                        ground_truth=gt.astype(np.float32), past=ws.windows[:, :ws.past],
                        labels=ws.labels)
   io_util.atomic_write_json(os.path.join(out, "samples.json"), res)
+  # The fan plot's data: one exp-map component of window 0 over time.
+  col = p.layout.rot_columns[p.layout.scored_joints[0]][0]
+  t_past = np.arange(-ws.past + 1, 1)
+  t_fut = np.arange(1, ws.horizon + 1)
+  n_s = len(raw)
+  rows = [",".join([str(t), f"{v:.6f}", "", ""] + [""] * n_s)
+          for t, v in zip(t_past, ws.windows[0, :ws.past, col])]
+  rows += [",".join([str(t), "", f"{gt[0, i, col]:.6f}", f"{mean_pred[0, i, col]:.6f}"]
+                    + [f"{raw[k, 0, i, col]:.6f}" for k in range(n_s)]) for i, t in enumerate(t_fut)]
+  io_util.atomic_write_text(
+      os.path.join(out, "fan.csv"),
+      f"# window 0 ({ws.label_names[ws.labels[0]]}), frame column {col} (an exp-map component, radians)\n"
+      + ",".join(["frame", "past", "ground_truth", "deterministic"] + [f"sample_{k}" for k in range(n_s)])
+      + "\n" + "\n".join(rows) + "\n")
   try:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    col = p.layout.rot_columns[p.layout.scored_joints[0]][0]
-    t_past = np.arange(-ws.past + 1, 1)
-    t_fut = np.arange(1, ws.horizon + 1)
     fig, ax = plt.subplots(figsize=(6, 3.5))
     ax.plot(t_past, ws.windows[0, :ws.past, col], "k-", label="past")
     ax.plot(t_fut, gt[0, :, col], "k:", label="ground truth")

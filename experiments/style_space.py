@@ -31,14 +31,18 @@ def _body():
     c.eval.windows_per_label = (_W.value,)
   ws = labelled_windows(setup(c).dataset, c, "test")[0]
   dirs = {"this": FLAGS.workdir} | ({"other": _OTHER.value} if _OTHER.value else {})
-  out, emb = {}, {}
+  out, emb, per = {}, {}, {}
   for key, d in dirs.items():
     p = load(d)
     name = f"{p.config.model.name} ({p.config.model.encoder} + {p.config.model.latent})"
     f = style_space.style_features(p, ws.windows[:, :ws.past])
-    out[name] = {"workdir": d, **style_space.separation(f, ws.labels, ws.clusters)}
+    summ, per[name] = style_space.separation(f, ws.labels, ws.clusters)
+    out[name] = {"workdir": d, **summ}
     emb[name] = style_space.tsne(f)
   res = {"windows_per_label": _W.value, "labels": list(ws.label_names), "models": out}
+  if len(per) == 2:
+    (a, pa), (b, pb) = per.items()
+    res["paired"] = {f"{a} - {b}": style_space.paired(pa, pb, ws.clusters)}
   io_util.atomic_write_json(os.path.join(FLAGS.workdir, "style_space.json"), res)
   buf = io.StringIO()
   buf.write("model,label,x,y\n")

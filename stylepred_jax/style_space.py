@@ -5,10 +5,15 @@ picture, and two measures computed on F_s itself, not on the embedding:
 the silhouette score of the style labels, and a k-NN style classifier's
 accuracy under cross-validation *grouped by clip* (windows of one clip never
 sit on both sides of a split, so near-duplicate windows cannot inflate it).
+The intervals are cluster-bootstrap intervals over clips of the per-window
+values (each window's silhouette value, each window's held-out correctness),
+the features held fixed.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from stylepred_jax import metrics
 
 
 def style_features(predictor, windows_raw: np.ndarray, batch: int = 512) -> np.ndarray:
@@ -22,20 +27,34 @@ def style_features(predictor, windows_raw: np.ndarray, batch: int = 512) -> np.n
 
 
 def separation(features: np.ndarray, labels: np.ndarray, groups: np.ndarray, k: int = 5,
-               seed: int = 0) -> dict:
-  from sklearn.metrics import silhouette_score
+               seed: int = 0) -> tuple[dict, np.ndarray]:
+  """Silhouette and grouped-CV k-NN accuracy of `labels` on `features`, with cluster-bootstrap
+  CIs over `groups` (clips), and the per-window values behind them, (S, 2): each window's
+  silhouette value and whether the fold that held it out classified it correctly."""
+  from sklearn.metrics import silhouette_samples
   from sklearn.model_selection import GroupKFold
   from sklearn.neighbors import KNeighborsClassifier
   labels, groups = np.asarray(labels), np.asarray(groups)
   folds = min(5, len(np.unique(groups)))
-  accs = []
+  correct = np.zeros(len(labels))
   for tr, te in GroupKFold(n_splits=folds).split(features, labels, groups):
     clf = KNeighborsClassifier(n_neighbors=min(k, len(tr))).fit(features[tr], labels[tr])
-    accs.append(float((clf.predict(features[te]) == labels[te]).mean()))
-  return {"silhouette": float(silhouette_score(features, labels)),
-          "knn_accuracy": float(np.mean(accs)), "knn_k": k, "knn_folds": folds,
-          "chance": float(np.max(np.bincount(labels)) / len(labels)),
-          "n": int(len(labels)), "n_clips": int(len(np.unique(groups)))}
+    correct[te] = clf.predict(features[te]) == labels[te]
+  per_window = np.stack([silhouette_samples(features, labels), correct], 1)
+  s = metrics.summarize(per_window, (0, 1), groups, seed)
+  return ({"silhouette": s["mean"][0], "silhouette_ci95": s["ci95"][0],
+           "knn_accuracy": s["mean"][1], "knn_accuracy_ci95": s["ci95"][1],
+           "knn_k": k, "knn_folds": folds, "chance": float(np.max(np.bincount(labels)) / len(labels)),
+           "n": int(len(labels)), "n_clips": int(len(np.unique(groups)))}, per_window)
+
+
+def paired(per_window_a: np.ndarray, per_window_b: np.ndarray, groups: np.ndarray,
+           seed: int = 0) -> dict:
+  """A minus B on the same windows: silhouette and k-NN accuracy differences, clip-bootstrap CIs."""
+  d = metrics.paired_summary(per_window_a, per_window_b, (0, 1), groups, seed)
+  return {m: {"mean": d["mean"][i], "ci95": d["ci95"][i], "excludes_zero": d["excludes_zero"][i]}
+          for i, m in enumerate(("silhouette", "knn_accuracy"))} | {"n": d["n"],
+                                                                      "n_clusters": d["n_clusters"]}
 
 
 def tsne(features: np.ndarray, seed: int = 0) -> np.ndarray:

@@ -30,7 +30,16 @@ def test_style_separation_measures_on_features_not_embedding():
   groups = np.repeat(np.arange(12), 10)                     # 3 clips per style
   sep = rng.normal(size=(4, 8))[labels] * 5 + rng.normal(size=(120, 8))
   noise = rng.normal(size=(120, 8))
-  good, bad = style_space.separation(sep, labels, groups), style_space.separation(noise, labels, groups)
+  (good, pg), (bad, pb) = style_space.separation(sep, labels, groups), style_space.separation(noise, labels, groups)
   assert good["silhouette"] > 0.3 > bad["silhouette"]
   assert good["knn_accuracy"] > 0.9 and bad["knn_accuracy"] < 0.5
   assert good["n_clips"] == 12 and good["chance"] == 0.25
+  from sklearn.metrics import silhouette_score
+  assert abs(good["silhouette"] - silhouette_score(sep, labels)) < 1e-9   # mean of the per-window values
+  lo, hi = good["knn_accuracy_ci95"]
+  assert lo <= good["knn_accuracy"] <= hi
+  d = style_space.paired(pg, pb, groups)
+  assert d["silhouette"]["excludes_zero"] and d["silhouette"]["mean"] > 0.3
+  assert d["knn_accuracy"]["excludes_zero"] and d["n_clusters"] == 12
+  same = style_space.paired(pg, pg, groups)
+  assert same["silhouette"]["mean"] == 0 and not same["knn_accuracy"]["excludes_zero"]

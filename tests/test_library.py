@@ -107,5 +107,8 @@ def test_code_cites_the_repository_docs_not_outside_files():
           bad.append(f"{path.relative_to(ROOT)}:{i}")
   assert not bad, bad
   for doc in ("model", "training", "protocols", "data", "baselines", "workdir", "extending",
-              "performance", "results", "scaling"):
+              "performance", "results", "scaling", "figures", "sampling"):
     assert (ROOT / "docs" / f"{doc}.md").is_file(), doc
+  cited = {m for sub in ("stylepred_jax", "experiments", "benchmarks", "configs")
+           for path in (ROOT / sub).rglob("*.py") for m in re.findall(r"docs/([\w-]+\.md)", path.read_text())}
+  assert cited and not [c for c in cited if not (ROOT / "docs" / c).is_file()], cited

@@ -45,5 +45,8 @@ def test_experiments_sample_on_the_smoke_config(smoke_workdir):
   import importlib.util
   if importlib.util.find_spec("matplotlib") is not None:            # the viz extra
     assert (w / "samples" / "fan.png").is_file()
+  fan = open(w / "samples" / "fan.csv").read().splitlines()
+  assert fan[1].split(",")[:5] == ["frame", "past", "ground_truth", "deterministic", "sample_0"]
+  assert len(fan) == 2 + 10 + 25 and all(len(l.split(",")) == 4 + 4 for l in fan[1:])
   with np.load(w / "samples" / "samples.npz", allow_pickle=False) as z:
     assert z["samples"].shape == (4, 14, 25, 51)
