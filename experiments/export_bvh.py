@@ -3,9 +3,11 @@
   python -m experiments.export_bvh --config=configs/stylized_walk.py --workdir=DIR \
       [--per_style=1] [--out=DIR/export]
 
-For each style, `per_style` seeded test windows: the past frames followed by
-the model's rollout (`*_pred.bvh`) and by the ground truth (`*_gt.bvh`), on
-the dataset's own skeleton at the dataset rate.
+For each style (or action), `per_style` seeded test windows: the past frames
+followed by the model's rollout (`*_pred.bvh`) and by the ground truth
+(`*_gt.bvh`), on the dataset's kinematic tree at the dataset rate: the BVH
+files' own skeleton, the Martinez tree for Human3.6M, the generator's tree
+for synthetic data (docs/figures.md).
 """
 import os
 

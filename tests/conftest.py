@@ -70,3 +70,18 @@ def smoke_workdir(tmp_path_factory):
   out = run_experiment("train", f"--workdir={w}")
   assert out.returncode == 0, out.stderr[-2000:]
   return w
+
+
+def tensorboard_events(path):
+  """TensorBoard event records of one file (TFRecord framing), parsed with tensorboardX's protos."""
+  import struct
+  from tensorboardX.proto import event_pb2
+  out = []
+  with open(path, "rb") as f:
+    while len(head := f.read(12)) == 12:
+      (n,) = struct.unpack("<Q", head[:8])
+      e = event_pb2.Event()
+      e.ParseFromString(f.read(n))
+      f.read(4)
+      out.append(e)
+  return out

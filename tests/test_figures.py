@@ -2,13 +2,11 @@
 import glob
 import importlib.util
 import json
-import struct
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from stylepred_jax import experiment
 from stylepred_jax.data import bvh, h36m, stylized, synthetic
 
 from conftest import run_experiment
@@ -110,39 +108,3 @@ def test_plot_export_and_curves_on_the_smoke_workdir(smoke_workdir):
   assert (w / "curves.png").is_file()
   head = open(w / "curves.csv").readline().strip().split(",")
   assert head[0] == "step" and "loss" in head and "p_teacher" in head
-
-
-def _events(path: str):
-  """TensorBoard event records (TFRecord framing) parsed with tensorboardX's protos."""
-  from tensorboardX.proto import event_pb2
-  out = []
-  with open(path, "rb") as f:
-    while len(head := f.read(12)) == 12:
-      (n,) = struct.unpack("<Q", head[:8])
-      e = event_pb2.Event()
-      e.ParseFromString(f.read(n))
-      f.read(4)
-      out.append(e)
-  return out
-
-
-@pytest.mark.skipif(importlib.util.find_spec("tensorboardX") is None,
-                    reason="needs tensorboardX (the viz extra)")
-def test_tensorboard_events_mirror_metrics_and_purge_on_resume(smoke, tmp_path):
-  smoke.train.num_steps = 8
-  experiment.train(experiment.setup(smoke), str(tmp_path), stop_after=6)
-  experiment.train(experiment.setup(smoke, str(tmp_path)), str(tmp_path))
-  files = sorted(glob.glob(str(tmp_path / "events.out.tfevents.*")))
-  assert len(files) == 2
-  logged = {json.loads(l)["step"]: json.loads(l)["loss"] for l in open(tmp_path / "metrics.jsonl")}
-  seen = {}
-  for f in files:
-    for e in _events(f):
-      for v in e.summary.value:
-        if v.tag == "loss/loss":
-          seen[e.step] = v.simple_value
-  assert sorted(seen) == sorted(logged) == [2, 4, 6, 8]
-  np.testing.assert_allclose([seen[s] for s in sorted(seen)], [logged[s] for s in sorted(seen)],
-                             rtol=1e-6)
-  resumed = _events(files[1])
-  assert any(e.HasField("session_log") and e.step == 7 for e in resumed)   # purge from step 7

@@ -2,6 +2,7 @@
 import json
 import os
 import pathlib
+import shutil
 import socket
 import subprocess
 import sys
@@ -50,31 +51,51 @@ def ref1(tmp_path_factory):
   return w
 
 
+@pytest.fixture(scope="module")
+def run8(tmp_path_factory):
+  """The same run on 8 devices."""
+  w = tmp_path_factory.mktemp("run8") / "w"
+  out = _train(w, 8)
+  assert out.returncode == 0 and "devices: 8 (data)" in out.stderr, out.stderr[-2000:]
+  return w
+
+
 @pytest.mark.parametrize("preset", [[], ["--config.model.name=seq2seq", "--config.train.loss=mse",
                                          "--config.data.root_velocity=False"]])
-def test_eight_devices_give_the_one_device_losses(tmp_path, preset, ref1):
-  r8 = _train(tmp_path / "w8", 8, *preset)
-  assert r8.returncode == 0, r8.stderr[-2000:]
+def test_eight_devices_give_the_one_device_losses(tmp_path, preset, ref1, run8):
   if preset:
-    w1 = tmp_path / "w1"
+    w8, w1 = tmp_path / "w8", tmp_path / "w1"
+    r8 = _train(w8, 8, *preset)
     r1 = _train(w1, 8, "--config.mesh.data=1", *preset)
+    assert r8.returncode == 0 and "devices: 8 (data)" in r8.stderr, r8.stderr[-2000:]
     assert r1.returncode == 0 and "devices: 1 (data)" in r1.stderr, r1.stderr[-2000:]
   else:
-    w1 = ref1
-  assert "devices: 8 (data)" in r8.stderr
-  a, b = _records(tmp_path / "w8"), _records(w1)
+    w8, w1 = run8, ref1
+  a, b = _records(w8), _records(w1)
   assert {r["num_devices"] for r in a} == {8} and {r["num_devices"] for r in b} == {1}
   _close(a, b)
 
 
-def test_checkpoints_restore_across_device_counts(tmp_path, ref1):
-  for first, then in ((8, 1), (1, 8)):
-    w = tmp_path / f"w{first}to{then}"
-    assert _train(w, first, "--config.train.stop_after=3").returncode == 0
+def _rewind(src: pathlib.Path, dst: pathlib.Path, step: int) -> None:
+  """A copy of workdir `src` as a run stopped after `step` would leave it: later checkpoints gone."""
+  shutil.copytree(src, dst)
+  for d in (dst / "checkpoints").iterdir():
+    if d.name.isdigit() and int(d.name) > step:
+      shutil.rmtree(d)
+
+
+def test_checkpoints_restore_across_device_counts(tmp_path, ref1, run8):
+  """A checkpoint written on 8 devices resumes on 1 and one written on 1 resumes on 8."""
+  for src, first, then in ((run8, 8, 1), (ref1, 1, 8)):
+    w = tmp_path / f"to{then}"
+    _rewind(src, w, 3)                                  # the smoke config saves at 3 and 6
     out = _train(w, then)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert f"devices: {then} (data)" in out.stderr and "resumed from" in out.stderr
-    _close(_records(w), _records(ref1))
+    assert f"devices: {then} (data)" in out.stderr and "at step 3" in out.stderr, \
+        out.stderr[-2000:]
+    recs = _records(w)
+    assert [r["num_devices"] for r in recs] == [first] * 3 + [then] * (STEPS - 3)
+    _close(recs, _records(ref1))
 
 
 def test_batch_must_divide_over_the_mesh(tmp_path):

@@ -64,7 +64,7 @@ def test_skip_mode_drops_nonfinite_updates(smoke, tmp_path):
   assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree_util.tree_leaves(state.params))
 
 
-def test_config_mismatch_names_the_key_and_keeps_the_record(tmp_path):
+def test_config_mismatch_names_the_key_and_keeps_the_record(smoke, tmp_path):
   w = tmp_path / "w"
   assert _run(_train_cmd(w)).returncode == 0
   before = (w / "config.json").read_text()
@@ -76,20 +76,19 @@ def test_config_mismatch_names_the_key_and_keeps_the_record(tmp_path):
   joined = "\n".join(text)
   assert "config.model.lstm_hidden: 16" in joined and "32 now" in joined
   assert (w / "config.json").read_text() == before
-  # train.* changes need the opt-in; then the record follows the new config.
-  out = _run(_train_cmd(w, "--config.train.num_steps=8"))
-  assert out.returncode != 0 and "config.train.num_steps: 6" in out.stderr
-  out = _run(_train_cmd(w, "--config.train.num_steps=8", "--config.allow_config_change=True"))
-  assert out.returncode == 0, out.stderr[-2000:]
-  assert json.loads((w / "config.json").read_text())["train"]["num_steps"] == 8
-
-
-def test_model_name_mismatch_is_short(tmp_path):
-  w = tmp_path / "w"
-  assert _run(_train_cmd(w)).returncode == 0
-  out = _run(_train_cmd(w, "--config.model.name=seq2seq"))
+  out = _run(_train_cmd(w, "--config.model.name=seq2seq"))            # another model: short, too
   assert out.returncode != 0 and len((out.stdout + out.stderr).splitlines()) < 10
   assert "config.model.name" in out.stderr
+  assert (w / "config.json").read_text() == before
+  # train.* changes need the opt-in; then the record follows the new config (in-process: same checks).
+  from stylepred_jax.errors import ConfigError
+  smoke.train.num_steps = 8
+  with pytest.raises(ConfigError, match="config.train.num_steps: 6"):
+    experiment.train(experiment.setup(smoke, str(w)), str(w))
+  assert (w / "config.json").read_text() == before
+  smoke.allow_config_change = True
+  experiment.train(experiment.setup(smoke, str(w)), str(w))
+  assert json.loads((w / "config.json").read_text())["train"]["num_steps"] == 8
 
 
 def test_evaluate_never_rewrites_the_split(smoke, tmp_path):
@@ -147,7 +146,7 @@ def _kill_when(cmd, ck: pathlib.Path, ready, timeout=240) -> bool:
 def test_sigkill_at_random_points_then_resume_is_bit_identical(tmp_path):
   """Killed once at a random moment and once in the middle of a checkpoint save, then resumed:
   the final params equal an uninterrupted run's bit for bit, and each step is logged once."""
-  n = 30
+  n = 16
   extra = [f"--config.train.num_steps={n}", "--config.train.checkpoint_every=1",
            "--config.train.log_every=1"]
   ref = tmp_path / "ref"

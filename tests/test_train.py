@@ -1,3 +1,5 @@
+import glob
+import importlib.util
 import json
 import os
 
@@ -8,6 +10,8 @@ import numpy as np
 import pytest
 
 from stylepred_jax import experiment
+
+from conftest import tensorboard_events
 from stylepred_jax.train_step import (RunLength, create_train_state, make_optimizer, make_train_step,
                                       teacher_probability)
 
@@ -97,8 +101,19 @@ def test_resume_equals_uninterrupted(smoke, tmp_path):
   chex.assert_trees_all_close(resumed.params, full.params, rtol=0, atol=0)
   chex.assert_trees_all_close(resumed.opt_state, full.opt_state, rtol=0, atol=0)
   # metrics.jsonl: each logged step once, even though step 2 was logged before the "kill".
+  logged = {json.loads(l)["step"]: json.loads(l)["loss"] for l in open(tmp_path / "b" / "metrics.jsonl")}
   steps_logged = [json.loads(l)["step"] for l in open(tmp_path / "b" / "metrics.jsonl")]
   assert steps_logged == sorted(set(steps_logged))
+  if importlib.util.find_spec("tensorboardX") is None:              # the viz extra
+    return
+  # TensorBoard events mirror metrics.jsonl; the resumed run purges what follows its step.
+  files = sorted(glob.glob(str(tmp_path / "b" / "events.out.tfevents.*")))
+  assert len(files) == 2
+  seen = {e.step: v.simple_value for f in files for e in tensorboard_events(f)
+          for v in e.summary.value if v.tag == "loss/loss"}
+  assert sorted(seen) == sorted(logged) == [2, 3, 4, 6]
+  np.testing.assert_allclose([seen[k] for k in sorted(seen)], [logged[k] for k in sorted(seen)], rtol=1e-6)
+  assert any(e.HasField("session_log") and e.step == 4 for e in tensorboard_events(files[1]))
 
 
 def test_train_and_evaluate_writes_results(smoke, tmp_path):
