@@ -52,17 +52,22 @@ def _body():
   e_gt = np.asarray(metrics.to_euler(gt, p.layout))
   e_s = np.stack([np.asarray(metrics.to_euler(r, p.layout)) for r in raw])      # (S, B, T, E)
   e_det = np.asarray(metrics.to_euler(mean_pred, p.layout))
-  if ws.wrap_euler:                 # as the evaluation does: NPSS on angles unwrapped over time
-    e_gt, e_s, e_det = (np.unwrap(np.asarray(a, np.float64), axis=-2) for a in (e_gt, e_s, e_det))
+  # Diversity in the metric's own space: Euler angles of the scored joints (radians), the L2
+  # distance between two whole futures (wrap-aware where the set's angles wrap), averaged over
+  # sample pairs and windows.
+  apd = float(sample.apd(e_s, wrap=ws.wrap_euler).mean())
+  # As the evaluation does: NPSS over the first second, on angles unwrapped over time where they wrap.
+  k = metrics.npss_frames(ws.fps, ws.horizon)
+  e_gt, e_s, e_det = (np.asarray(a, np.float64)[..., :k, :] for a in (e_gt, e_s, e_det))
+  if ws.wrap_euler:
+    e_gt, e_s, e_det = (np.unwrap(a, axis=-2) for a in (e_gt, e_s, e_det))
   summ = lambda e: metrics.summarize(e, frames, ws.clusters, int(cc.eval.seed))
   res = {"num_samples": _N.value, "windows": int(len(gt)), "horizons_ms": hms, "unit": "radians",
          "n_clusters": int(len(np.unique(ws.clusters))),
          "weight_temperature": _TW.value, "sigma_temperature": _TS.value,
          "best_of_s": summ(err.min(0)), "mean_of_s": summ(err.mean(0)),
          "deterministic": summ(mean_err),
-         # Diversity in the metric's own space: Euler angles of the scored joints (radians),
-         # the L2 distance between two whole futures, averaged over pairs and windows.
-         "apd_diversity_rad": float(sample.apd(e_s).mean()),
+         "apd_diversity_rad": apd,
          "npss_samples": float(np.mean([metrics.npss(e, e_gt) for e in e_s])),
          "npss_deterministic": metrics.npss(e_det, e_gt)}
   out = os.path.join(wd, "samples")

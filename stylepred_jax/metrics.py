@@ -18,6 +18,12 @@ from stylepred_jax import rotations
 from stylepred_jax.layout import FrameLayout
 
 HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
+NPSS_MS = 1000          # evaluations report NPSS over the first second of the predicted future
+
+
+def npss_frames(fps: float, horizon: int) -> int:
+  """Frames of the predicted future that NPSS covers: the first `NPSS_MS` (or all, if fewer)."""
+  return min(int(horizon), int(round(NPSS_MS * fps / 1000.0)))
 
 
 def horizon_frames(fps: float, horizons_ms=HORIZONS_MS) -> tuple[int, ...]:

@@ -41,13 +41,18 @@ def sample_futures(model: StylePred, params, seeds: jnp.ndarray, horizon: int, n
   return _sample(m, params, jnp.asarray(seeds), int(horizon), int(num_samples), rng)
 
 
-def apd(samples: np.ndarray) -> np.ndarray:
+def apd(samples: np.ndarray, wrap: bool = False) -> np.ndarray:
   """Average pairwise distance between samples (diversity), per sequence: (S, B, T, D) -> (B,).
 
   The mean over sample pairs of the L2 distance of the whole flattened future.
+  With `wrap` (angles), each difference is taken modulo 2 pi into (-pi, pi],
+  as the wrap-aware Euler error does.
   """
   s = np.asarray(samples, np.float64)
   n = s.shape[0]
   flat = s.reshape(n, s.shape[1], -1)
-  d = np.linalg.norm(flat[:, None] - flat[None], axis=-1)     # (S, S, B)
+  diff = flat[:, None] - flat[None]                                # (S, S, B, T * D)
+  if wrap:
+    diff = np.mod(diff + np.pi, 2 * np.pi) - np.pi
+  d = np.linalg.norm(diff, axis=-1)                                # (S, S, B)
   return d.sum((0, 1)) / max(n * (n - 1), 1)

@@ -86,3 +86,19 @@ def test_npss_on_real_h36m(h36m_root):
   gt = np.stack([e[i:i + 25] for i in range(0, 100, 25)])
   pred = np.stack([e[i + 5:i + 30] for i in range(0, 100, 25)])
   assert metrics.npss(pred, gt) == pytest.approx(_npss_reference(pred, gt), rel=1e-9)
+
+
+def test_evaluation_npss_covers_the_first_second_and_unwraps_wrapping_sets():
+  from stylepred_jax.evaluation.common import WindowSet, summaries
+  rng = np.random.default_rng(3)
+  s, t, e = 6, 40, 9
+  ge = np.cumsum(rng.normal(0, 0.3, (s, t, e)), 1)
+  pe = ge + rng.normal(0, 0.2, (s, t, e))
+  err = np.abs(pe - ge).mean(-1)
+  for wrap in (False, True):
+    ws = WindowSet("w", np.zeros((s, 10 + t, 3)), np.zeros(s, np.int64), np.arange(s), ("a",),
+                   10, t, 25.0, wrap_euler=wrap)
+    pw, gw = (np.angle(np.exp(1j * x)) if wrap else x for x in (pe, ge))    # wrapped into (-pi, pi]
+    got = summaries(err, ws, 0, (pw, gw))["average"]["npss"]
+    want = metrics.npss(pe[:, :25], ge[:, :25])      # 1000 ms at 25 Hz; unwrapping restores the angles
+    assert got == pytest.approx(want, rel=1e-9)

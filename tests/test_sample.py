@@ -50,3 +50,14 @@ def test_experiments_sample_on_the_smoke_config(smoke_workdir):
   assert len(fan) == 2 + 10 + 25 and all(len(l.split(",")) == 4 + 4 for l in fan[1:])
   with np.load(w / "samples" / "samples.npz", allow_pickle=False) as z:
     assert z["samples"].shape == (4, 14, 25, 51)
+
+
+def test_apd_is_the_mean_pairwise_distance_and_wrap_aware():
+  rng = np.random.default_rng(0)
+  s = rng.normal(size=(4, 3, 5, 2))
+  loop = np.array([np.mean([np.linalg.norm(s[i, b] - s[j, b]) for i in range(4) for j in range(4) if i != j])
+                   for b in range(3)])
+  np.testing.assert_allclose(sample.apd(s), loop, rtol=1e-12)
+  near_pi = np.stack([np.full((1, 2, 1), np.pi - 0.01), np.full((1, 2, 1), -np.pi + 0.01)])
+  np.testing.assert_allclose(sample.apd(near_pi, wrap=True), 0.02 * np.sqrt(2), rtol=1e-9)
+  assert sample.apd(near_pi)[0] > 8                                 # without wrap: a 2 pi artefact

@@ -81,14 +81,18 @@ def summaries(err: np.ndarray, ws: WindowSet, seed: int, angles=None) -> dict[st
   """{label name: summary, ..., "average": summary} of one method's (S, T) errors.
 
   With `angles = (pred_euler, gt_euler)` each summary also has `npss` over the
-  whole predicted future (Gopalakrishnan et al. 2019). Where the set's angles
+  first second of the predicted future (`metrics.NPSS_MS`; Gopalakrishnan et
+  al. 2019). Where the set's angles
   wrap (`wrap_euler`: BVH rest poses near +-180 deg) they are unwrapped over
   time first, as the error is wrap-aware: a 2 pi jump is no motion, but it
   would add spectral power (docs/protocols.md).
   """
   _, frames = scored_horizons(ws)
-  if angles is not None and ws.wrap_euler:
-    angles = tuple(np.unwrap(np.asarray(a, np.float64), axis=1) for a in angles)
+  if angles is not None:
+    k = metrics.npss_frames(ws.fps, ws.horizon)
+    angles = tuple(np.asarray(a, np.float64)[:, :k] for a in angles)
+    if ws.wrap_euler:
+      angles = tuple(np.unwrap(a, axis=1) for a in angles)
   out = {}
   for lab in list(np.unique(ws.labels)) + [None]:
     sel = np.ones(len(err), bool) if lab is None else ws.labels == lab
@@ -122,5 +126,6 @@ def evaluate_sets(methods: Mapping[str, tuple[Callable, object]], sets: list[Win
     arrays[f"{ws.name}/clusters"] = ws.clusters
     out[ws.name] = {"horizons_ms": hms, "fps": ws.fps, "fingerprint": ws.fingerprint(layout),
                     "npss_angles": "euler, unwrapped over time" if ws.wrap_euler else "euler",
+                    "npss_ms": int(round(metrics.npss_frames(ws.fps, ws.horizon) * 1000 / ws.fps)),
                     "labels": table, "missing": ws.missing}
   return out, arrays
