@@ -35,9 +35,9 @@ def set_markdown(name: str, s: Mapping, title: str = "") -> str:
   hms = s["horizons_ms"]
   labels = [l for l in s["labels"] if l != "average"] + ["average"]
   lines = [f"### {title or name}", "",
-           f"Euler-angle error ({UNIT}), mean [95% cluster-bootstrap CI]; NPSS over the whole "
-           f"predicted future (lower is better); n windows from n_clusters independent clips or "
-           f"sequences.", "",
+           f"Euler-angle error ({UNIT}), mean [95% cluster-bootstrap CI]; NPSS over the first "
+           f"{s.get('npss_ms', 1000)} ms of the predicted future (lower is better); n windows from "
+           f"n_clusters independent clips or sequences.", "",
            "| label | method | " + " | ".join(f"{h} ms" for h in hms) + " | NPSS | n | n_clusters |",
            "|---" * (len(hms) + 5) + "|"]
   for lab in labels:
