@@ -51,8 +51,10 @@ def apd(samples: np.ndarray, wrap: bool = False) -> np.ndarray:
   s = np.asarray(samples, np.float64)
   n = s.shape[0]
   flat = s.reshape(n, s.shape[1], -1)
-  diff = flat[:, None] - flat[None]                                # (S, S, B, T * D)
-  if wrap:
-    diff = np.mod(diff + np.pi, 2 * np.pi) - np.pi
-  d = np.linalg.norm(diff, axis=-1)                                # (S, S, B)
-  return d.sum((0, 1)) / max(n * (n - 1), 1)
+  total = np.zeros(s.shape[1])
+  for i in range(n - 1):                                           # each unordered pair once
+    diff = flat[i + 1:] - flat[i]                                  # (n - 1 - i, B, T * D)
+    if wrap:
+      diff = np.mod(diff + np.pi, 2 * np.pi) - np.pi
+    total += np.linalg.norm(diff, axis=-1).sum(0)
+  return total / max(n * (n - 1) / 2, 1)

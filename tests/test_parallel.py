@@ -42,22 +42,23 @@ def _close(a, b, tol=1e-4):
     assert abs(x["loss"] - y["loss"]) <= tol * abs(y["loss"]), (x["step"], x["loss"], y["loss"])
 
 
+def _reference_run(tmp_path_factory, devices: int):
+  w = tmp_path_factory.mktemp(f"run{devices}") / "w"
+  out = _train(w, devices)
+  assert out.returncode == 0 and f"devices: {devices} (data)" in out.stderr, out.stderr[-2000:]
+  return w
+
+
 @pytest.fixture(scope="module")
 def ref1(tmp_path_factory):
   """The smoke config's losses on one device (the reference of the tests below)."""
-  w = tmp_path_factory.mktemp("ref1") / "w"
-  out = _train(w, 1)
-  assert out.returncode == 0 and "devices: 1 (data)" in out.stderr, out.stderr[-2000:]
-  return w
+  return _reference_run(tmp_path_factory, 1)
 
 
 @pytest.fixture(scope="module")
 def run8(tmp_path_factory):
   """The same run on 8 devices."""
-  w = tmp_path_factory.mktemp("run8") / "w"
-  out = _train(w, 8)
-  assert out.returncode == 0 and "devices: 8 (data)" in out.stderr, out.stderr[-2000:]
-  return w
+  return _reference_run(tmp_path_factory, 8)
 
 
 @pytest.mark.parametrize("preset", [[], ["--config.model.name=seq2seq", "--config.train.loss=mse",
