@@ -22,11 +22,14 @@ _METHODS = flags.DEFINE_list("methods", ["stylepred", "zero_velocity"], "Methods
 _BUDGET = flags.DEFINE_integer("budget_frames", 0, "Predicted training frames per trained method "
                                "(0: each preset's own train.num_steps).")
 _PAIRS = flags.DEFINE_list("pairs", [], "Paired comparisons as A:B (default: every pair).")
+_SEEDS = flags.DEFINE_list("seeds", [], "Training seeds: each trained method is trained once per seed, "
+                           "in DIR/<method>/seed<k> (default: --config.seed only).")
 
 
 def _body():
   pairs = [tuple(p.split(":")) for p in _PAIRS.value] or None
-  out = compare(_CONFIG.value, FLAGS.workdir, list(_METHODS.value), _BUDGET.value, pairs)
+  seeds = tuple(int(x) for x in _SEEDS.value) or None
+  out = compare(_CONFIG.value, FLAGS.workdir, list(_METHODS.value), _BUDGET.value, pairs, seeds)
   print(compare_markdown(out))
 
 

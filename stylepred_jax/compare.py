@@ -1,17 +1,20 @@
-"""Several methods under one protocol: one table, paired differences, plots (docs/results.md).
+"""Several methods under one protocol, over training seeds: one table, paired differences, plots.
 
-Each method trains in WORKDIR/<method> (resuming by itself) with the same
-config plus its preset's overrides (`stylepred_jax.presets`). With
-`budget_frames`, every trained method gets the same number of predicted
-training frames (batch x K x steps), not the same number of steps.
+Each trained method trains once per seed in WORKDIR/<method>/seed<k> (resuming
+by itself; a finished run is only re-scored) with the config plus its preset's
+overrides (`stylepred_jax.presets`); a method without parameters (or with
+released weights) runs once in WORKDIR/<method>. With `budget_frames`, every
+trained method gets the same number of predicted training frames (batch x K x
+steps). All runs score the same windows (checked by fingerprint).
 `compare` writes WORKDIR/compare.{json,md,csv} with
 
-  tables[set][label][method] = summary                    (cluster-bootstrap CI)
-  paired[set][label]["A - B"] = {mean, ci95, excludes_zero, n, n_clusters}
+  tables[set][label][method] = {mean, ci95, n, n_clusters, n_seeds, seed_sd, seed_means, npss}
+  paired[set][label]["A - B"] = {mean, ci95, p, p_holm, significant, share_a_lower, ...}
 
-where each paired entry is the per-horizon mean of A's minus B's error over
-the *same* windows, and, with matplotlib (`viz` extra), compare.png and
-nsweep.png.
+the intervals covering training-seed and test-unit variation
+(`metrics.seed_summary`, `metrics.seed_paired_summary`; docs/protocols.md),
+`significant` after Holm's correction over the pairs x horizons of one set
+and label, and, with matplotlib (`viz` extra), compare.png and nsweep.png.
 """
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ import math
 import os
 import time
 
+import ml_collections
 import numpy as np
 from absl import logging
 
@@ -35,60 +39,124 @@ def budget_steps(cfg, budget_frames: int) -> int:
   return max(1, math.ceil(budget_frames / (int(cfg.train.batch_size) * int(cfg.train.unroll))))
 
 
+def method_runs(config, workdir: str, name: str, budget_frames: int, seeds: tuple[int, ...]):
+  """(seed, config, workdir) of each run of method `name`: one per training seed in
+  WORKDIR/<name>/seed<k>; a method without parameters runs once, in WORKDIR/<name>."""
+  cfg = preset_config(config, name)
+  if budget_frames and is_trainable(cfg.model):
+    with cfg.unlocked():
+      cfg.train.num_steps = budget_steps(cfg, budget_frames)
+      cfg.train.steps_per_epoch = 0
+  if not is_trainable(cfg.model) or released(cfg):
+    return [(int(cfg.seed), cfg, os.path.join(workdir, name))]
+  out = []
+  for k in seeds:
+    c = ml_collections.ConfigDict(cfg.to_dict())
+    c.seed = int(k)
+    out.append((int(k), c, os.path.join(workdir, name, f"seed{int(k)}")))
+  return out
+
+
+def released(cfg) -> bool:
+  block = cfg.model.get(cfg.model.name)
+  return bool(block is not None and hasattr(block, "get") and block.get("weights", ""))
+
+
 def compare(config, workdir: str, methods: list[str], budget_frames: int = 0,
-            pairs: list[tuple[str, str]] | None = None) -> dict:
+            pairs: list[tuple[str, str]] | None = None, seeds: tuple[int, ...] | None = None) -> dict:
   check_presets(methods)
-  tables, budget, errors, fps, horizons = {}, {}, {}, {}, {}
-  res = None
-  for name in methods:
-    cfg = preset_config(config, name)
-    if budget_frames and is_trainable(cfg.model):
-      with cfg.unlocked():
-        cfg.train.num_steps = budget_steps(cfg, budget_frames)
-        cfg.train.steps_per_epoch = 0
-    logging.info("=== %s (model %s) ===", name, cfg.model.name)
-    sub = os.path.join(workdir, name)
+  seeds = tuple(seeds) if seeds else (int(config.seed),)
+  runs = {name: method_runs(config, workdir, name, budget_frames, seeds) for name in methods}
+  results = {}
+  order = sorted(((i, name, run) for name in methods for i, run in enumerate(runs[name])),
+                 key=lambda x: x[0])           # seed by seed: a stopped compare leaves whole seeds
+  for _, name, (k, cfg, sub) in order:
+    logging.info("=== %s (model %s), seed %d ===", name, cfg.model.name, k)
     t = time.time()
-    res = train_and_evaluate(cfg, sub)
-    key = cfg.model.name
-    if is_trainable(cfg.model):
-      tt = io_util.read_json(os.path.join(sub, "train_time.json"))
-      budget[name] = {"steps": int(cfg.train.num_steps), "batch": int(cfg.train.batch_size),
-                      "unroll": int(cfg.train.unroll),
-                      "frames": int(cfg.train.num_steps) * int(cfg.train.batch_size) * int(cfg.train.unroll),
-                      "train_seconds": tt["seconds"], "checkpoint": res["checkpoint"]}
-    else:
-      budget[name] = {"steps": 0, "frames": 0, "train_seconds": 0.0}
-    budget[name]["wall_seconds_this_call"] = time.time() - t
-    errs = report.load_errors(sub)
-    for set_name, s in res["sets"].items():
-      horizons[set_name] = s["horizons_ms"]
-      fps.setdefault(set_name, s["fingerprint"])
-      if fps[set_name] != s["fingerprint"]:
-        raise RuntimeError(f"{name}: set {set_name} scored other windows than the first method "
-                           f"(fingerprint {s['fingerprint']} vs {fps[set_name]}); not comparable")
-      for lab, by_method in s["labels"].items():
-        tables.setdefault(set_name, {}).setdefault(lab, {})[name] = by_method[key]
-      errors[(set_name, name)] = errs[f"{set_name}/{key}"]
-      errors[(set_name, "_labels")] = errs[f"{set_name}/labels"]
-      errors[(set_name, "_clusters")] = errs[f"{set_name}/clusters"]
-      errors[(set_name, "_label_names")] = [l for l in s["labels"] if l != "average"]
+    results[(name, k)] = (train_and_evaluate(cfg, sub), time.time() - t)
+  return summarize_runs(config, workdir, methods, runs, results, budget_frames, pairs)
+
+
+def _run_budget(cfg, sub: str, res: dict, wall: float) -> dict:
+  if not is_trainable(cfg.model) or released(cfg):
+    return {"steps": 0, "frames": 0, "train_seconds": 0.0, "wall_seconds_this_call": wall}
+  tt = io_util.read_json(os.path.join(sub, "train_time.json"))
+  t = cfg.train
+  return {"steps": int(t.num_steps), "batch": int(t.batch_size), "unroll": int(t.unroll),
+          "frames": int(t.num_steps) * int(t.batch_size) * int(t.unroll),
+          "train_seconds": tt["seconds"], "checkpoint": res["checkpoint"],
+          "wall_seconds_this_call": wall}
+
+
+def _collect(methods, runs, results):
+  """Per set: horizons, fps, labels, clusters, label names and each method's (R, S, T) errors."""
+  sets: dict[str, dict] = {}
+  for name in methods:
+    per_seed: dict[str, list] = {}
+    for k, cfg, sub in runs[name]:
+      res, _ = results[(name, k)]
+      errs = report.load_errors(sub)
+      key = cfg.model.name
+      for set_name, s in res["sets"].items():
+        if key not in s["labels"]["average"]:
+          continue                                  # e.g. siMLPe on an Euler set
+        d = sets.setdefault(set_name, {"fps": s["fps"], "horizons_ms": s["horizons_ms"],
+                                       "fingerprint": s["fingerprint"], "unit": s.get("unit", report.UNIT),
+                                       "metric": s.get("metric", "euler"), "errors": {}, "npss": {},
+                                       "labels": errs[f"{set_name}/labels"],
+                                       "clusters": errs[f"{set_name}/clusters"],
+                                       "label_names": [l for l in s["labels"] if l != "average"]})
+        if d["fingerprint"] != s["fingerprint"]:
+          raise RuntimeError(f"{name} (seed {k}): set {set_name} scored other windows than the first "
+                             f"method (fingerprint {s['fingerprint']} vs {d['fingerprint']}); not comparable")
+        per_seed.setdefault(set_name, []).append(errs[f"{set_name}/{key}"])
+        for lab, by_method in s["labels"].items():
+          d["npss"].setdefault((name, lab), []).append(by_method[key].get("npss"))
+    for set_name, lst in per_seed.items():
+      sets[set_name]["errors"][name] = np.stack(lst)
+  return sets
+
+
+def _label_masks(d):
+  labs = d["labels"]
+  ids = list(np.unique(labs))
+  return [(d["label_names"][i], labs == li) for i, li in enumerate(ids)] + [("average", None)]
+
+
+def summarize_runs(config, workdir, methods, runs, results, budget_frames=0, pairs=None) -> dict:
+  """compare.{json,md,csv}: seed-aware summaries and Holm-corrected paired differences."""
+  sets = _collect(methods, runs, results)
+  budget = {name: {f"seed{k}": _run_budget(cfg, sub, *results[(name, k)]) for k, cfg, sub in runs[name]}
+            for name in methods}
   pairs = pairs or list(itertools.combinations(methods, 2))
-  paired = {}
-  for set_name in tables:
-    labs, clus = errors[(set_name, "_labels")], errors[(set_name, "_clusters")]
-    frames = metrics.horizon_frames(res["sets"][set_name]["fps"], horizons[set_name])
-    names = errors[(set_name, "_label_names")]
-    for a, b in pairs:
-      ea, eb = errors[(set_name, a)], errors[(set_name, b)]
-      entry = paired.setdefault(set_name, {})
-      entry.setdefault("average", {})[f"{a} - {b}"] = metrics.paired_summary(ea, eb, frames, clus)
-      for li in np.unique(labs):
-        sel = labs == li
-        entry.setdefault(names[list(np.unique(labs)).index(li)], {})[f"{a} - {b}"] = \
-            metrics.paired_summary(ea[sel], eb[sel], frames, clus[sel])
-  out = {"dataset": config.data.name, "protocol": config.eval.protocol, "unit": report.UNIT,
-         "horizons_ms": horizons, "methods": methods, "display": {m: DISPLAY.get(m, m) for m in methods},
+  tables, paired, horizons, units, seeds_by_method = {}, {}, {}, {}, {}
+  for set_name, d in sets.items():
+    frames = metrics.horizon_frames(d["fps"], d["horizons_ms"])
+    horizons[set_name], units[set_name] = d["horizons_ms"], d["unit"]
+    for lab, sel in _label_masks(d):
+      pick = (lambda e: e) if sel is None else (lambda e, sel=sel: e[:, sel])
+      clus = d["clusters"] if sel is None else d["clusters"][sel]
+      for name, e in d["errors"].items():
+        summ = metrics.seed_summary(pick(e), frames, clus)
+        vals = [v for v in d["npss"].get((name, lab), []) if v is not None]
+        summ["npss"] = float(np.mean(vals)) if vals else None
+        tables.setdefault(set_name, {}).setdefault(lab, {})[name] = summ
+        seeds_by_method[name] = int(e.shape[0])
+      fam = {}
+      for a, b in pairs:
+        if a in d["errors"] and b in d["errors"]:
+          fam[f"{a} - {b}"] = metrics.seed_paired_summary(pick(d["errors"][a]), pick(d["errors"][b]),
+                                                          frames, clus)
+      adj = metrics.holm([m["p"] if m["p"] is not None else [None] * len(frames) for m in fam.values()])
+      for (key, m), row in zip(fam.items(), np.atleast_2d(adj) if fam else []):
+        m["p_holm"] = [None if np.isnan(x) else float(x) for x in row]
+        m["significant"] = [bool(x is not None and x < 0.05) for x in m["p_holm"]]
+      paired.setdefault(set_name, {})[lab] = fam
+  out = {"dataset": config.data.name, "protocol": config.eval.protocol, "units": units,
+         "unit": report.UNIT, "horizons_ms": horizons, "methods": methods,
+         "display": {m: DISPLAY.get(m, m) for m in methods}, "n_seeds": seeds_by_method,
+         "interval": "95% t-interval over test units and training seeds (docs/protocols.md)",
+         "correction": "Holm over pairs x horizons within each set and label",
          "budget_frames": int(budget_frames), "budget": budget, "tables": tables, "paired": paired,
          "default_num_cond": int(config.model.num_cond)}
   io_util.atomic_write_json(os.path.join(workdir, "compare.json"), out)
@@ -99,58 +167,79 @@ def compare(config, workdir: str, methods: list[str], budget_frames: int = 0,
 
 
 def _cell(m, i) -> str:
-  return report._cell(m, i)
+  """`mean ± seed sd [lo, hi]` (the sd only with several seeds)."""
+  mean, (lo, hi) = m["mean"][i], m["ci95"][i]
+  sd = m.get("seed_sd")
+  txt = f"{mean:.3f}" + (f" ± {sd[i]:.3f}" if sd else "")
+  return txt + (f" [{lo:.3f}, {hi:.3f}]" if lo is not None else " [n/a: 1 unit]")
 
 
 def compare_markdown(out: dict) -> str:
   lines = []
   for set_name, by_label in out["tables"].items():
     hms = out["horizons_ms"][set_name]
+    unit = out.get("units", {}).get(set_name, out["unit"])
+    what = "MPJPE" if unit == "mm" else "Euler-angle error"
     lines += [f"## {out['dataset']}: {set_name}", "",
-              f"Euler-angle error ({out['unit']}), mean [95% cluster-bootstrap CI].", "",
-              "| label | method | " + " | ".join(f"{h} ms" for h in hms) + " | n | n_clusters |",
-              "|---" * (len(hms) + 4) + "|"]
+              f"{what} ({unit}): mean over seeds ± sd over seeds [95% t-interval over test units "
+              f"and seeds]; `units` independent clips or sequences, `seeds` training seeds.", "",
+              "| label | method | " + " | ".join(f"{h} ms" for h in hms) + " | NPSS | n / units | seeds |",
+              "|---" * (len(hms) + 5) + "|"]
     labels = [l for l in by_label if l != "average"] + ["average"]
     for lab in labels:
       for name, m in by_label[lab].items():
         lab_txt = f"**{lab}**" if lab == "average" else lab
+        npss = f"{m['npss']:.3f}" if m.get("npss") is not None else "n/a"
         lines.append(f"| {lab_txt} | {out['display'].get(name, name)} | "
-                     + " | ".join(_cell(m, i) for i in range(len(hms))) + f" | {m['n']} | {m['n_clusters']} |")
-    lines += ["", f"Paired differences A - B on the same windows (average over labels); "
-              f"**bold** where the 95% CI excludes 0 (negative: A has the lower error).", "",
-              "| A - B | " + " | ".join(f"{h} ms" for h in hms) + " | n_clusters |",
-              "|---" * (len(hms) + 2) + "|"]
-    for pair, m in out["paired"].get(set_name, {}).get("average", {}).items():
+                     + " | ".join(_cell(m, i) for i in range(len(hms)))
+                     + f" | {npss} | {m['n']} / {m['n_clusters']} | {m.get('n_seeds', 1)} |")
+    fam = out["paired"].get(set_name, {}).get("average", {})
+    lines += ["", f"Paired differences A - B on the same windows (average over labels), {unit}: mean "
+              f"[95% interval]; share of seed pairs with A lower in parentheses. **Bold**: Holm-adjusted "
+              f"p < 0.05 over the {len(fam)} pairs x {len(hms)} horizons of this table "
+              f"(negative: A has the lower error).", "",
+              "| A - B | " + " | ".join(f"{h} ms" for h in hms) + " | units | seeds |",
+              "|---" * (len(hms) + 3) + "|"]
+    for pair, m in fam.items():
       cells = []
       for i in range(len(hms)):
         lo, hi = m["ci95"][i]
         c = (f"{m['mean'][i]:+.3f} [{lo:+.3f}, {hi:+.3f}]" if lo is not None
-             else f"{m['mean'][i]:+.3f} [n/a]")
-        cells.append(f"**{c}**" if m["excludes_zero"][i] else c)
-      lines.append(f"| {pair} | " + " | ".join(cells) + f" | {m['n_clusters']} |")
+             else f"{m['mean'][i]:+.3f} [n/a]") + f" ({m['share_a_lower'][i]:.2f})"
+        cells.append(f"**{c}**" if m.get("significant", [False] * len(hms))[i] else c)
+      a, b = pair.split(" - ")
+      lines.append(f"| {out['display'].get(a, a)} - {out['display'].get(b, b)} | " + " | ".join(cells)
+                   + f" | {m['n_clusters']} | {m['n_seeds'][0]}, {m['n_seeds'][1]} |")
     lines.append("")
   if out.get("budget"):
-    lines += ["Budget per method: steps x batch x K = predicted training frames; training wall time.", "",
-              "| method | steps | batch | K | frames | training |", "|---|---|---|---|---|---|"]
-    for name, b in out["budget"].items():
-      if b.get("frames"):
+    lines += ["Budget per method (each seed): steps x batch x K = predicted training frames; "
+              "training wall time, mean over seeds.", "",
+              "| method | steps | batch | K | frames | seeds | training |", "|---|---|---|---|---|---|---|"]
+    for name, by_seed in out["budget"].items():
+      bs = [b for b in by_seed.values() if b.get("frames")]
+      if bs:
+        b = bs[0]
         lines.append(f"| {out['display'].get(name, name)} | {b['steps']} | {b['batch']} | {b['unroll']} "
-                     f"| {b['frames']} | {b['train_seconds'] / 60:.1f} min |")
+                     f"| {b['frames']} | {len(bs)} | "
+                     f"{np.mean([x['train_seconds'] for x in bs]) / 60:.1f} min |")
     lines.append("")
   return "\n".join(lines)
 
 
 def compare_csv(out: dict) -> str:
   buf = io.StringIO()
-  buf.write(f"# Euler-angle error in {out['unit']}; ci = 95% cluster bootstrap\n")
-  buf.write("set,label,method,horizon_ms,mean,ci_low,ci_high,n,n_clusters\n")
+  buf.write("# unit per set in column 'unit'; mean over training seeds, seed_sd = sd over seeds; "
+            "ci = 95% t-interval over test units and seeds\n")
+  buf.write("set,unit,label,method,horizon_ms,mean,seed_sd,ci_low,ci_high,n,n_clusters,n_seeds\n")
   for set_name, by_label in out["tables"].items():
+    unit = out.get("units", {}).get(set_name, out["unit"])
     for lab, by_method in by_label.items():
       for name, m in by_method.items():
         for i, h in enumerate(out["horizons_ms"][set_name]):
           lo, hi = (("" if v is None else f"{v:.6f}") for v in m["ci95"][i])
-          buf.write(f"{set_name},{lab},{name},{h},{m['mean'][i]:.6f},{lo},{hi},{m['n']},"
-                    f"{m['n_clusters']}\n")
+          sd = "" if not m.get("seed_sd") else f"{m['seed_sd'][i]:.6f}"
+          buf.write(f"{set_name},{unit},{lab},{name},{h},{m['mean'][i]:.6f},{sd},{lo},{hi},{m['n']},"
+                    f"{m['n_clusters']},{m.get('n_seeds', 1)}\n")
   return buf.getvalue()
 
 
@@ -173,9 +262,10 @@ def _plots(out: dict, workdir: str) -> None:
     if m["ci95"][0][0] is not None:
       ax.fill_between(hms, [c[0] for c in m["ci95"]], [c[1] for c in m["ci95"]], alpha=0.15)
   ax.set_xlabel("horizon (ms)")
-  ax.set_ylabel(f"Euler-angle error ({out['unit']}, log scale)")
+  unit = out.get("units", {}).get(set_name, out["unit"])
+  ax.set_ylabel(f"{'MPJPE' if unit == 'mm' else 'Euler-angle error'} ({unit}, log scale)")
   ax.set_yscale("log")
-  ax.set_title(f"{out['dataset']} ({set_name}), mean and 95% cluster CI")
+  ax.set_title(f"{out['dataset']} ({set_name}), mean over seeds and 95% interval")
   ax.legend(fontsize=8)
   fig.tight_layout()
   io_util.atomic_savefig(fig, os.path.join(workdir, "compare.png"), dpi=120)

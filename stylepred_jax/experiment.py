@@ -366,12 +366,23 @@ def restore_params(exp: Experiment, workdir: str) -> tuple[Any, dict]:
   return state.params, info
 
 
+def released_params(exp: Experiment):
+  """(params, checkpoint info) of a model's released weights (`config.model.<name>.weights`), or None."""
+  block = exp.config.model.get(exp.config.model.name)
+  path = block.get("weights", "") if block is not None and hasattr(block, "get") else ""
+  if not path:
+    return None
+  from stylepred_jax.models.simlpe import load_released
+  return load_released(path, exp.model), {"step": None, "selected_by": f"released weights {path}"}
+
+
 def evaluation_methods(exp: Experiment, params) -> dict[str, tuple[Callable, Any]]:
   c = exp.config
   mesh = parallel.make_mesh(c.mesh.data)
   methods = {}
   if c.model.name != "zero_velocity":
-    methods[c.model.name] = (make_predict_fn(exp.model, mesh), params if params is not None else {})
+    methods[c.model.name] = (make_predict_fn(exp.model, mesh), params if params is not None else {},
+                             getattr(exp.model, "space", "frames"))
   methods["zero_velocity"] = (make_predict_fn(ZeroVelocity(exp.layout), mesh), {})
   return methods
 
@@ -383,16 +394,17 @@ def evaluate(exp: Experiment, workdir: str, params=None, checkpoint: dict | None
   wd.check_config(c, workdir, writing=not is_trainable(c.model))
   wd.check_split(exp.dataset, workdir, writing=not is_trainable(c.model))
   if is_trainable(c.model) and params is None:
-    params, checkpoint = restore_params(exp, workdir)
+    params, checkpoint = released_params(exp) or restore_params(exp, workdir)
   if checkpoint:
     logging.info("scoring checkpoint step %s (selected by %s)", checkpoint["step"],
                  checkpoint["selected_by"])
   t = time.time()
   sets = get_protocol(c.eval.protocol)(exp.dataset, c, "test")
-  sets_json, arrays = evaluate_sets(evaluation_methods(exp, params), sets, exp.norm,
+  methods = evaluation_methods(exp, params)
+  sets_json, arrays = evaluate_sets(methods, sets, exp.norm,
                                     exp.dataset.layout, int(c.eval.batch_size), int(c.eval.seed))
   res = {"protocol": c.eval.protocol, "dataset": exp.dataset.name, "split": "test",
-         "unit": report.UNIT, "methods": list(evaluation_methods(exp, params)),
+         "unit": report.UNIT, "methods": list(methods),
          "checkpoint": checkpoint, "missing_files": list(exp.dataset.missing_files),
          "sets": sets_json, "eval_seconds": time.time() - t}
   if parallel.is_writer():
@@ -404,7 +416,9 @@ def evaluate(exp: Experiment, workdir: str, params=None, checkpoint: dict | None
 def train_and_evaluate(config, workdir: str) -> dict:
   exp = setup(config, workdir)
   params, checkpoint = None, None
-  if is_trainable(config.model):
+  if is_trainable(config.model) and (rel := released_params(exp)) is not None:
+    params, checkpoint = rel
+  elif is_trainable(config.model):
     t = time.time()
     state = train(exp, workdir)
     logging.info("training took %s", _fmt_time(time.time() - t))

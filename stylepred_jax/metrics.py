@@ -1,4 +1,4 @@
-"""Euler-angle error (Martinez et al. 2017 protocol; docs/protocols.md) cluster-bootstrap CIs, paired differences, NPSS.
+"""Euler-angle error (Martinez et al. 2017 protocol; docs/protocols.md), MPJPE, intervals over units and seeds, NPSS.
 
 The error of a predicted sequence against its ground truth, both in the
 dataset's full (un-normalised) layout: each scored joint's exp-map ->
@@ -95,38 +95,172 @@ def cluster_bootstrap_ci(values: np.ndarray, clusters: np.ndarray, num_resamples
   return np.stack([np.quantile(means, a, axis=0), np.quantile(means, 1 - a, axis=0)], -1)
 
 
+def _unit_means(values: np.ndarray, clusters: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+  """(S, ...) window values -> (C, ...) per-unit window means and (C,) window counts."""
+  ids, inv = np.unique(np.asarray(clusters), return_inverse=True)
+  v = np.asarray(values, np.float64)
+  sums = np.zeros((len(ids),) + v.shape[1:])
+  np.add.at(sums, inv, v)
+  counts = np.bincount(inv, minlength=len(ids)).astype(np.float64)
+  return sums / counts.reshape((-1,) + (1,) * (v.ndim - 1)), counts
+
+
+def t_quantile(df, level: float = 0.95):
+  from scipy import stats
+  return stats.t.ppf(0.5 + level / 2.0, df)
+
+
+def interval(arms, clusters: np.ndarray, level: float = 0.95) -> dict:
+  """Mean and t-interval of a signed sum of methods' window errors (docs/protocols.md "Intervals").
+
+  `arms`: [(sign, (R, S, H) errors of R training seeds on the same S windows), ...];
+  one arm is a method's summary, two arms (+A, -B) a paired difference. The estimate
+  is the window mean of sum_arm sign * (seed mean). Its variance has one term for
+  the test units (clips or sequences): with u_c the seed-averaged value of unit c
+  and w_c its share of the windows, C/(C-1) sum_c w_c^2 (u_c - m)^2 on
+  n_eff - 1 = 1/sum w_c^2 - 1 degrees of freedom (Kish); and one term per arm
+  with R >= 2 seeds: the variance over its seeds of the window mean, / R, on R - 1
+  degrees of freedom. The interval is m +- t(df) sqrt(v), df the smallest of the
+  terms carrying >= 5 % of v (conservative). Fewer than 2 units: no interval. Coverage measured in tests/test_coverage.py.
+  """
+  units = None
+  m = 0.0
+  seed_terms = []
+  counts = None
+  for sign, e in arms:
+    e = np.asarray(e, np.float64)
+    per_seed = np.stack([_unit_means(x, clusters)[0] for x in e])      # (R, C, H)
+    if counts is None:
+      counts = _unit_means(e[0][:, :1], clusters)[1]
+    u = sign * per_seed.mean(0)
+    units = u if units is None else units + u
+    if e.shape[0] >= 2:
+      w0 = counts / counts.sum()
+      seed_means = np.einsum("c,rc...->r...", w0, per_seed)
+      seed_terms.append((seed_means.var(0, ddof=1) / e.shape[0], e.shape[0] - 1))
+  w = counts / counts.sum()
+  m = np.einsum("c,c...->...", w, units)
+  c = len(counts)
+  out = {"mean": m, "n_units": c}
+  if c < 2:
+    out.update(lo=None, hi=None, se=None, df=None)
+    return out
+  n_eff = 1.0 / np.sum(w ** 2)
+  v_unit = c / (c - 1.0) * np.einsum("c,c...->...", w ** 2, (units - m) ** 2)
+  terms = [(v_unit, max(n_eff - 1.0, 1e-3))] + seed_terms
+  v = sum(t for t, _ in terms)
+  # Degrees of freedom: the smallest of those of the terms that carry >= 5 % of the
+  # variance. (Welch-Satterthwaite's combination covers only 89 % at 2 units x 5 seeds.)
+  share = [np.divide(t, v, out=np.zeros_like(v), where=v > 0) for t, _ in terms]
+  df = np.full_like(v, np.inf)
+  for (_, d), sh in zip(terms, share):
+    df = np.where(sh >= 0.05, np.minimum(df, d), df)
+  df = np.where(np.isinf(df), terms[0][1], df)
+  half = t_quantile(np.maximum(df, 1e-3), level) * np.sqrt(v)
+  out.update(lo=m - half, hi=m + half, se=np.sqrt(v), df=df)
+  return out
+
+
+def p_value(iv: dict) -> np.ndarray | None:
+  """Two-sided p of "mean = 0" under the interval's t reference (None without an interval)."""
+  if iv.get("se") is None:
+    return None
+  from scipy import stats
+  se = np.asarray(iv["se"])
+  t = np.divide(np.abs(iv["mean"]), se, out=np.full_like(se, np.inf), where=se > 0)
+  return np.where(se > 0, 2.0 * stats.t.sf(t, np.maximum(iv["df"], 1e-3)),
+                  np.where(np.asarray(iv["mean"]) == 0, 1.0, 0.0))
+
+
+def holm(pvalues) -> np.ndarray:
+  """Holm's step-down adjustment of a family of p-values (any shape; None stays NaN)."""
+  p = np.asarray([np.nan if x is None else x for x in np.ravel(np.asarray(pvalues, object))], float)
+  order = np.argsort(np.where(np.isnan(p), np.inf, p))
+  k = int(np.sum(~np.isnan(p)))
+  adj = np.full_like(p, np.nan)
+  running = 0.0
+  for rank, i in enumerate(order[:k]):
+    running = max(running, min(1.0, (k - rank) * p[i]))
+    adj[i] = running
+  return adj.reshape(np.shape(pvalues))
+
+
+def _ci_list(iv: dict) -> list:
+  if iv["lo"] is None:
+    return [[None, None]] * int(np.size(iv["mean"]))
+  return [[float(a), float(b)] for a, b in zip(np.ravel(iv["lo"]), np.ravel(iv["hi"]))]
+
+
 def summarize(errors: np.ndarray, frames: tuple[int, ...], clusters: np.ndarray,
               seed: int = 0) -> dict:
   """(S, T) per-frame errors of S windows -> the summary every table and JSON uses.
 
-  `{"mean": [H], "ci95": [[lo, hi]] * H, "n": S, "n_clusters": C}`: the mean
-  over windows at each scored frame and its 95% cluster-bootstrap interval.
+  `{"mean": [H], "ci95": [[lo, hi]] * H, "n": S, "n_clusters": C}`: the mean over
+  windows at each scored frame and its 95% t-interval over the C independent units
+  (`interval`; one unit: no interval). `seed` is unused (the interval is not
+  resampled) and kept for callers of the earlier bootstrap version.
   """
   e = np.asarray(errors)[:, list(frames)]
   clusters = np.asarray(clusters)
   if len(clusters) != len(e):
     raise ValueError(f"summarize: {len(e)} windows but {len(clusters)} cluster ids")
-  n_clusters = int(len(np.unique(clusters)))
-  # One independent unit carries no information about the spread: no interval.
-  ci = (cluster_bootstrap_ci(e, clusters, seed=seed).tolist() if n_clusters >= 2
-        else [[None, None]] * e.shape[1])
-  return {"mean": e.mean(0).tolist(), "ci95": ci, "n": int(e.shape[0]), "n_clusters": n_clusters}
+  iv = interval([(1.0, e[None])], clusters)
+  return {"mean": e.mean(0).tolist(), "ci95": _ci_list(iv), "n": int(e.shape[0]),
+          "n_clusters": int(iv["n_units"])}
 
 
 def paired_summary(errors_a: np.ndarray, errors_b: np.ndarray, frames: tuple[int, ...],
                    clusters: np.ndarray, seed: int = 0) -> dict:
-  """A minus B on the same windows: per-horizon mean difference, cluster-bootstrap CI.
+  """A minus B on the same windows: per-horizon mean difference and its t-interval.
 
-  `excludes_zero[h]` is True where the interval lies entirely on one side of
-  0: there the data support "A differs from B" at that horizon. Negative
-  means A has the lower error.
+  `excludes_zero[h]` is True where the interval lies entirely on one side of 0
+  (unadjusted); `p[h]` is its two-sided p-value, for a multiple-comparison
+  correction over a table (`holm`). Negative means A has the lower error.
   """
   a, b = np.asarray(errors_a), np.asarray(errors_b)
   if a.shape != b.shape:
     raise ValueError(f"paired_summary: shapes differ, {a.shape} vs {b.shape}")
-  s = summarize(a - b, frames, clusters, seed)
-  s["excludes_zero"] = [bool(lo is not None and (lo > 0 or hi < 0)) for lo, hi in s["ci95"]]
-  return s
+  return seed_paired_summary(a[None], b[None], frames, clusters)
+
+
+def seed_summary(errors: np.ndarray, frames: tuple[int, ...], clusters: np.ndarray) -> dict:
+  """(R, S, T) errors of R training seeds on the same S windows -> a seed-aware summary.
+
+  The `summarize` keys, with `mean` the seed-averaged window mean and `ci95` covering
+  seed and test-unit variation (`interval`), plus `n_seeds`, `seed_sd` (per horizon,
+  the sd over seeds of the window-mean error; None for one seed) and `seed_means`.
+  """
+  e = np.asarray(errors, np.float64)[:, :, list(frames)]
+  iv = interval([(1.0, e)], clusters)
+  per_seed = e.mean(1)
+  return {"mean": np.asarray(iv["mean"]).tolist(), "ci95": _ci_list(iv), "n": int(e.shape[1]),
+          "n_clusters": int(iv["n_units"]), "n_seeds": int(e.shape[0]),
+          "seed_sd": per_seed.std(0, ddof=1).tolist() if e.shape[0] > 1 else None,
+          "seed_means": per_seed.tolist()}
+
+
+def seed_paired_summary(errors_a: np.ndarray, errors_b: np.ndarray, frames: tuple[int, ...],
+                        clusters: np.ndarray) -> dict:
+  """A - B from (R_A, S, T) and (R_B, S, T) errors on the same windows, seed-aware.
+
+  Adds `p` (two-sided, unadjusted), `excludes_zero`, `n_seeds` [R_A, R_B] and
+  `share_a_lower`: per horizon, the share of seed pairs (A_i, B_j) in which A's
+  window-mean error is the lower.
+  """
+  a = np.asarray(errors_a, np.float64)[:, :, list(frames)]
+  b = np.asarray(errors_b, np.float64)[:, :, list(frames)]
+  if a.shape[1:] != b.shape[1:]:
+    raise ValueError(f"paired_summary: shapes differ, {a.shape[1:]} vs {b.shape[1:]}")
+  iv = interval([(1.0, a), (-1.0, b)], clusters)
+  ci = _ci_list(iv)
+  p = p_value(iv)
+  ma, mb = a.mean(1), b.mean(1)
+  share = (ma[:, None] < mb[None, :]).mean((0, 1))
+  return {"mean": np.asarray(iv["mean"]).tolist(), "ci95": ci, "n": int(a.shape[1]),
+          "n_clusters": int(iv["n_units"]),
+          "excludes_zero": [bool(lo is not None and (lo > 0 or hi < 0)) for lo, hi in ci],
+          "p": None if p is None else [float(x) for x in p],
+          "n_seeds": [int(a.shape[0]), int(b.shape[0])], "share_a_lower": share.tolist()}
 
 
 def npss(pred: np.ndarray, gt: np.ndarray) -> float:
@@ -152,3 +286,35 @@ def npss(pred: np.ndarray, gt: np.ndarray) -> float:
   if w.sum() <= 0:
     return 0.0
   return float((emd * w).sum() / w.sum())
+
+
+# The 3D protocol (docs/protocols.md "mpjpe"): joints of Martinez's 32-joint tree.
+PREDICTED = (2, 3, 4, 5, 7, 8, 9, 10, 12, 13, 14, 15, 17, 18, 19, 21, 22, 25, 26, 27, 29, 30)
+DUPLICATES = (16, 20, 23, 24, 28, 31)
+TWINS = (13, 19, 22, 13, 27, 30)
+
+
+def fill_skeleton(pred22: np.ndarray, gt32: np.ndarray) -> np.ndarray:
+  """(..., 22, 3) predicted joints + (..., 32, 3) ground truth -> (..., 32, 3) scored skeleton."""
+  out = np.array(gt32, copy=True)
+  out[..., list(PREDICTED), :] = pred22
+  out[..., list(DUPLICATES), :] = out[..., list(TWINS), :]
+  return out
+
+
+def mpjpe(pred32: np.ndarray, gt32: np.ndarray) -> np.ndarray:
+  """(S, T, 32, 3) predicted and true positions in mm -> (S, T) MPJPE over all 32 joints.
+
+  The prediction's non-predicted joints are replaced first (`fill_skeleton`), so
+  any 32-joint prediction (from exp-maps through FK) is scored like a 22-joint one.
+  """
+  filled = fill_skeleton(np.asarray(pred32)[..., list(PREDICTED), :], gt32)
+  return np.linalg.norm(filled - np.asarray(gt32), axis=-1).mean(-1)
+
+
+def positions_m(frames: np.ndarray) -> np.ndarray:
+  """(..., 99+) raw frames -> (..., 66) positions of the 22 predicted joints in metres
+  (the input representation of position-space models such as siMLPe)."""
+  from stylepred_jax.data import h36m
+  p = np.asarray(h36m.joint_positions_mm(np.asarray(frames, np.float64)))[..., list(PREDICTED), :]
+  return (p / 1000.0).reshape(*p.shape[:-2], 66).astype(np.float32)

@@ -39,6 +39,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "seq2seq_sup_adam": {**_RNN, "model.name": "seq2seq", "data.label_one_hot": True, **_ADAM},
     "seq2seq_unsup_adam": {**_RNN, "model.name": "seq2seq", **_ADAM},
     "tprnn_adam": {**_RNN, "model.name": "tprnn", **_ADAM},
+    # siMLPe (H3.6M 3D protocol): with --config.model.simlpe.weights, the authors' release.
+    "simlpe": {"model.name": "simlpe"},
     "zero_velocity": {"model.name": "zero_velocity"},
     "constant_velocity": {"model.name": "constant_velocity"},
 }
@@ -49,7 +51,7 @@ DISPLAY = {"stylepred": "Zhong et al. (stylepred)", "stylepred_wo_se": "w/o SE",
            "seq2seq_unsup": "Seq2seq (residual unsup.)", "tprnn": "TP-RNN",
            "seq2seq_sup_adam": "Seq2seq (residual sup., Adam)",
            "seq2seq_unsup_adam": "Seq2seq (residual unsup., Adam)", "tprnn_adam": "TP-RNN (Adam)",
-           "zero_velocity": "zero-velocity", "constant_velocity": "constant-velocity",
+           "simlpe": "siMLPe", "zero_velocity": "zero-velocity", "constant_velocity": "constant-velocity",
            **{f"stylepred_n{n}": f"stylepred N={n}" for n in range(2, 7)}}
 
 

@@ -125,6 +125,25 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
   return jnp.swapaxes(preds, 0, 1), jax.tree_util.tree_map(swap, aux)
 
 
+def rollout_chunks(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int) -> jnp.ndarray:
+  """The rollout of a *chunk* model (`chunk` frames per call, e.g. siMLPe): a `lax.scan`
+  over ceil(horizon / chunk) calls, each window slid by `chunk` onto the predictions,
+  as Guo et al.'s test does. Returns (B, horizon, D)."""
+  chex.assert_rank(seed_frames, 3)
+  n, k = model.num_cond, int(model.chunk)
+  if seed_frames.shape[1] < n:
+    raise ValueError(f"rollout needs {n} seed frames, got {seed_frames.shape[1]}")
+  calls = -(-horizon // k)
+
+  def body(window, _):
+    pred = model.apply({"params": params}, window)["pred"]
+    return jnp.concatenate([window[:, k:], pred], axis=1)[:, -n:], pred
+
+  _, preds = jax.lax.scan(body, seed_frames[:, -n:], None, length=calls)
+  preds = jnp.swapaxes(preds, 0, 1).reshape(seed_frames.shape[0], calls * k, -1)
+  return preds[:, :horizon]
+
+
 def make_predict_fn(model: nn.Module, mesh=None) -> Callable:
   """Jitted `predict(params, seed_frames, horizon) -> (B, horizon, D)` (deterministic).
 
@@ -134,6 +153,8 @@ def make_predict_fn(model: nn.Module, mesh=None) -> Callable:
 
   @functools.partial(jax.jit, static_argnames=("horizon",))
   def predict(params, seed_frames, horizon: int):
+    if getattr(model, "chunk", 0):
+      return rollout_chunks(model, params, seed_frames, horizon)
     preds, _ = rollout(model, params, seed_frames, horizon)
     return preds
   if mesh is None or mesh.devices.size == 1:

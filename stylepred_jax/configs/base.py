@@ -26,7 +26,7 @@ def get_base_config() -> ml_collections.ConfigDict:
   c.data.layout.num_joints = config_dict.placeholder(int)
 
   m = c.model = ml_collections.ConfigDict()
-  m.name = "stylepred"            # model registry name: stylepred | seq2seq | tprnn | zero_velocity | constant_velocity
+  m.name = "stylepred"            # model registry name: stylepred | seq2seq | tprnn | simlpe | zero_velocity | constant_velocity
   m.num_cond = 5                  # N conditioning frames the model sees
   # The paper's model (stylepred):
   m.style_encoder = True          # False: the paper's "w/o SE" ablation
@@ -50,6 +50,9 @@ def get_base_config() -> ml_collections.ConfigDict:
   # Baselines (docs/baselines.md), each reading its own block:
   m.seq2seq = ml_collections.ConfigDict(dict(hidden=1024))            # GRU width
   m.tprnn = ml_collections.ConfigDict(dict(hidden=1024, alpha=0.3))   # LSTM width, LeakyReLU slope
+  # siMLPe (Guo et al. 2023), H3.6M 3D protocol only; weights: the authors' released .npz
+  m.simlpe = ml_collections.ConfigDict(dict(weights="", seq_len=50, dim=66, num_layers=48, chunk=10,
+                                         outer_residual=False))   # True: the authors' later code
 
   t = c.train = ml_collections.ConfigDict()
   t.batch_size = 32

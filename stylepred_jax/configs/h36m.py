@@ -15,9 +15,13 @@ Zero-velocity under the SRNN protocol (reproduces the published row):
       --config.data.root=... --workdir=DIR
 
 Evaluation (protocol `srnn`) writes DIR/eval/results.{json,md,csv} with the set
-srnn8; add 256 windows per action with `--config.eval.srnn_windows="(8,256)"`. Martinez train subjects S1, 6, 7, 8,
-9, 11; to hold S11 out for validation: `--config.data.train_subjects="(1,6,7,8,9)"
---config.data.val_subjects="(11,)"`.
+srnn8; add 256 windows per action with `--config.eval.srnn_windows="(8,256)"`.
+
+Model selection: S11 is held out as the validation subject (as later H3.6M work
+does; a departure from Martinez, who trains on S1, 6, 7, 8, 9, 11), and the
+checkpoint with the lowest val error is scored (`train.select = "val"`). For
+Martinez's training set: `--config.data.train_subjects="(1,6,7,8,9,11)"
+--config.data.val_subjects="()" --config.train.select=last --config.train.val_every=0`.
 """
 from stylepred_jax.configs.base import get_base_config, shrink_to_cpu, shrink_to_smoke
 
@@ -26,8 +30,8 @@ def get_config(arg: str | None = None):
   c = get_base_config()
   c.data.name = "h36m"
   c.data.root = ""
-  c.data.train_subjects = (1, 6, 7, 8, 9, 11)
-  c.data.val_subjects = ()
+  c.data.train_subjects = (1, 6, 7, 8, 9)
+  c.data.val_subjects = (11,)    # model selection only (docs/protocols.md "Selection")
   c.data.test_subjects = (5,)
   c.data.actions = ()            # () = all 15 (action-agnostic)
   c.data.cache_dir = ""          # "" = ~/.cache/stylepred_jax/h36m; "none" disables
@@ -47,14 +51,18 @@ def get_config(arg: str | None = None):
   c.train.num_epochs = 150
   c.train.log_every = 100
   c.train.checkpoint_every = 1000
+  c.train.select = "val"
+  c.train.val_every = 1000
 
   if arg == "cpu":
     shrink_to_cpu(c)
     c.train.steps_per_epoch = 0
     c.train.num_steps = 3000
+    c.train.val_every = 250
   elif arg == "smoke":
     shrink_to_smoke(c)
     c.data.actions = ("walking", "eating")
+    c.train.val_every = 2
   elif arg:
     raise ValueError(f"configs/h36m.py: unknown config argument {arg!r}; expected 'cpu', 'smoke' or nothing")
   return c

@@ -265,3 +265,29 @@ def build(cfg) -> MotionDataset:
   return MotionDataset(name="h36m", layout=layout(), fps=FPS, label_names=actions,
                        clips=clips, labels=labels, names=names, missing_files=missing_all,
                        skeleton=skeleton(), to_motion=to_motion)
+
+
+def joint_positions_mm(frames):
+  """(..., >= 99) Martinez frames -> (..., 32, 3) joint positions in mm, root at the origin.
+
+  The 3D protocol's kinematics (Mao et al. 2020; Guo et al. 2023, docs/protocols.md "mpjpe"):
+  the global translation and root rotation are zeroed, then Martinez's tree is walked
+  with *row* vectors, `R_j = R(w_j) @ R_parent`, `p_j = offset_j @ R_parent + p_parent`,
+  `R(w)` being Rodrigues' matrix of joint j's exp-map (columns 3 + 3j .. 5 + 3j).
+  Works on numpy (float64 stays float64) and jax arrays.
+  """
+  from stylepred_jax import rotations
+  xp = rotations._ns(frames)
+  f = xp.asarray(frames)
+  lead = f.shape[:-1]
+  w = f[..., 3:NUM_COLS].reshape(*lead, 32, 3)
+  rot = rotations.expmap_to_rotmat(w)                      # (..., 32, 3, 3)
+  off = xp.asarray(np.asarray(OFFSETS_MM), dtype=f.dtype)
+  eye = xp.broadcast_to(xp.eye(3, dtype=f.dtype), lead + (3, 3))
+  glob, pos = [eye], [xp.zeros(lead + (3,), f.dtype)]      # the root: rotation zeroed, at 0
+  for j in range(1, 32):
+    p = PARENTS[j]
+    rp = glob[p]
+    pos.append(xp.einsum("k,...kl->...l", off[j], rp) + pos[p])
+    glob.append(rot[..., j, :, :] @ rp)
+  return xp.stack(pos, -2)

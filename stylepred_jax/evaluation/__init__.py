@@ -30,7 +30,7 @@ def register_protocol(name: str):
 
 
 def _load_builtin():
-  from stylepred_jax.evaluation import labelled, srnn  # noqa: F401
+  from stylepred_jax.evaluation import labelled, mpjpe, srnn  # noqa: F401
 
 
 def known_protocols() -> tuple[str, ...]:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-from typing import Callable, Mapping
+from typing import Any, Callable, Mapping
 
 import jax.numpy as jnp
 import numpy as np
@@ -11,6 +11,9 @@ import numpy as np
 from stylepred_jax import metrics
 from stylepred_jax.data.pipeline import Normalizer
 from stylepred_jax.layout import FrameLayout
+
+
+UNITS = {"euler": "radians", "mpjpe": "mm"}
 
 
 @dataclasses.dataclass
@@ -30,6 +33,11 @@ class WindowSet:
   fps: float
   wrap_euler: bool = False
   missing: list = dataclasses.field(default_factory=list)
+  metric: str = "euler"        # euler (radians) | mpjpe (3D joint error, mm; H3.6M frames only)
+
+  @property
+  def unit(self) -> str:
+    return UNITS[self.metric]
 
   def fingerprint(self, layout: FrameLayout) -> str:
     """Hash of the windows' joint rotations: paired comparisons check that two runs
@@ -70,6 +78,33 @@ def method_errors(predict: Callable, params, norm: Normalizer, layout: FrameLayo
   ge = metrics.to_euler(jnp.asarray(norm.denormalize(x[:, past:past + horizon])), layout)
   err = np.asarray(metrics.euler_error_from_angles(pe, ge, wrap=wrap))
   return (err, np.asarray(pe), np.asarray(ge)) if with_npss else err
+
+
+def position_errors(predict: Callable, params, norm: Normalizer, space: str, windows: np.ndarray,
+                    past: int, horizon: int, chunk: int) -> np.ndarray:
+  """(S, past + horizon, D) raw H3.6M windows -> (S, horizon) MPJPE in mm of one method.
+
+  `space="frames"`: the method predicts normalised frames, which are de-normalised and
+  put through the protocol's kinematics (`data.h36m.joint_positions_mm`).
+  `space="xyz"`: it maps the past 22-joint positions in metres (`metrics.positions_m`)
+  to future ones. The ground truth is the raw future through the same kinematics.
+  """
+  from stylepred_jax.data import h36m
+  gt32 = np.asarray(h36m.joint_positions_mm(np.asarray(windows[:, past:past + horizon], np.float64)))
+  if space == "xyz":
+    pred = predict_in_chunks(predict, params, metrics.positions_m(windows[:, :past]), horizon, chunk)
+    pred32 = metrics.fill_skeleton(np.asarray(pred, np.float64).reshape(*pred.shape[:2], 22, 3) * 1000.0,
+                                   gt32)
+  else:
+    x = norm.normalize(windows)
+    pred = predict_in_chunks(predict, params, x[:, :past], horizon, chunk)
+    pred32 = np.asarray(h36m.joint_positions_mm(np.asarray(norm.denormalize(pred), np.float64)))
+  return metrics.mpjpe(pred32, gt32)
+
+
+def method_space(spec) -> tuple[Callable, Any, str]:
+  """A method entry `(predict, params)` or `(predict, params, space)` -> all three."""
+  return (spec[0], spec[1], spec[2] if len(spec) > 2 else "frames")
 
 
 def scored_horizons(ws: WindowSet) -> tuple[list[int], tuple[int, ...]]:
@@ -116,15 +151,24 @@ def evaluate_sets(methods: Mapping[str, tuple[Callable, object]], sets: list[Win
   for ws in sets:
     hms, _ = scored_horizons(ws)
     table: dict[str, dict] = {}
-    for name, (predict, params) in methods.items():
-      err, pe, ge = method_errors(predict, params, norm, layout, ws.windows, ws.past, ws.horizon,
-                                  chunk, ws.wrap_euler, with_npss=True)
+    for name, spec in methods.items():
+      predict, params, space = method_space(spec)
+      if ws.metric == "mpjpe":
+        err, angles = position_errors(predict, params, norm, space, ws.windows, ws.past, ws.horizon,
+                                      chunk), None
+      elif space != "frames":
+        continue                      # a position-space method has no joint angles to score
+      else:
+        err, pe, ge = method_errors(predict, params, norm, layout, ws.windows, ws.past, ws.horizon,
+                                    chunk, ws.wrap_euler, with_npss=True)
+        angles = (pe, ge)
       arrays[f"{ws.name}/{name}"] = err.astype(np.float32)
-      for lab, summ in summaries(err, ws, seed, (pe, ge)).items():
+      for lab, summ in summaries(err, ws, seed, angles).items():
         table.setdefault(lab, {})[name] = summ
     arrays[f"{ws.name}/labels"] = ws.labels
     arrays[f"{ws.name}/clusters"] = ws.clusters
     out[ws.name] = {"horizons_ms": hms, "fps": ws.fps, "fingerprint": ws.fingerprint(layout),
+                    "metric": ws.metric, "unit": ws.unit,
                     "npss_angles": "euler, unwrapped over time" if ws.wrap_euler else "euler",
                     "npss_ms": int(round(metrics.npss_frames(ws.fps, ws.horizon) * 1000 / ws.fps)),
                     "labels": table, "missing": ws.missing}

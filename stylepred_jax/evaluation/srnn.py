@@ -18,13 +18,19 @@ from stylepred_jax.evaluation.common import WindowSet
 
 @register_protocol("srnn")
 def windows(dataset: MotionDataset, config, split: str = "test") -> list[WindowSet]:
+  return window_sets(dataset, config, tuple(config.eval.srnn_windows), split)
+
+
+def window_sets(dataset: MotionDataset, config, nums: tuple[int, ...], split: str = "test",
+                prefix: str = "srnn", metric: str = "euler") -> list[WindowSet]:
+  """One set `{prefix}{n}` per n in `nums`: n seeded windows per action of the test subject."""
   if split != "test":
     raise ValueError(f"the srnn protocol scores the test subject only, not split {split!r}")
   d, e = config.data, config.eval
   cache = d.cache_dir or ""
   cache = None if cache == "none" else cache
   out = []
-  for num in tuple(e.srnn_windows):
+  for num in nums:
     wins, labs, units, missing = [], [], [], []
     for a in dataset.label_names:
       try:
@@ -43,7 +49,8 @@ def windows(dataset: MotionDataset, config, split: str = "test") -> list[WindowS
     if not wins:
       raise ValueError(f"srnn protocol: no action of {list(dataset.label_names)} has both test "
                        f"files under {d.root}: {missing}")
-    out.append(WindowSet(f"srnn{int(num)}", np.concatenate(wins), np.concatenate(labs),
+    out.append(WindowSet(f"{prefix}{int(num)}", np.concatenate(wins), np.concatenate(labs),
                          np.concatenate(units).astype(np.int64), dataset.label_names,
-                         int(e.past), int(e.horizon), dataset.fps, bool(e.wrap_euler), missing))
+                         int(e.past), int(e.horizon), dataset.fps, bool(e.wrap_euler), missing,
+                         metric=metric))
   return out

@@ -36,7 +36,7 @@ def register_model(name: str, trainable: bool = True, loss: str = "paper"):
 
 
 def _load_builtin():
-  from stylepred_jax.models import baselines, rnn_baselines, stylepred  # noqa: F401
+  from stylepred_jax.models import baselines, rnn_baselines, simlpe, stylepred  # noqa: F401
 
 
 def known_models() -> tuple[str, ...]:
