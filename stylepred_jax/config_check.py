@@ -37,7 +37,11 @@ def validate(config) -> None:
   _need(not (int(t.num_steps) > 0 and int(t.steps_per_epoch) > 0), "train.steps_per_epoch",
         f"set either train.num_steps ({t.num_steps}: the run's length; an epoch is "
         f"num_steps / num_epochs) or train.steps_per_epoch ({t.steps_per_epoch}), not both")
-  _need(t.loss in ("auto", "paper", "mse"), "train.loss", f"{t.loss!r}; expected auto, paper or mse")
+  _need(t.loss in ("auto", "paper", "mse", "joint_position"), "train.loss",
+        f"{t.loss!r}; expected auto, paper, mse or joint_position")
+  _need(0.0 <= float(t.lr_drop_at) < 1.0, "train.lr_drop_at", f"must be in [0, 1), got {t.lr_drop_at}")
+  _need(float(t.lr_drop_to) > 0, "train.lr_drop_to", f"must be > 0, got {t.lr_drop_to}")
+  _need(float(t.weight_decay) >= 0, "train.weight_decay", f"must be >= 0, got {t.weight_decay}")
   _need(t.sampler in ("windows", "martinez"), "train.sampler",
         f"{t.sampler!r}; expected windows or martinez")
   _need(t.on_nonfinite in ("stop", "skip"), "train.on_nonfinite",

@@ -29,6 +29,7 @@ from stylepred_jax.data.pipeline import (MartinezSampler, MotionDataset, Normali
                                          with_label_one_hot)
 from stylepred_jax.errors import ConfigError, DataFileError, NonFiniteError
 from stylepred_jax.evaluation import evaluate_sets, get_protocol, method_errors
+from stylepred_jax.evaluation.common import position_errors
 from stylepred_jax.evaluation import report
 from stylepred_jax.evaluation.labelled import windows as labelled_windows
 from stylepred_jax.layout import FrameLayout, check_layout_matches
@@ -100,14 +101,36 @@ def setup(config, workdir: str | None = None) -> Experiment:
   return Experiment(config, dataset, norm, layout, model)
 
 
+def example_input(exp: Experiment) -> jnp.ndarray:
+  dim = int(exp.model.dim) if model_space(exp) == "xyz" else exp.layout.dim
+  return jnp.zeros((1, exp.model.num_cond, dim), jnp.float32)
+
+
 def _fmt_time(s: float) -> str:
   s = int(max(s, 0))
   return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
 
 
+def model_space(exp: Experiment) -> str:
+  """"frames" (normalised frames of the data's layout) or "xyz" (H3.6M joint positions, m)."""
+  space = getattr(exp.model, "space", "frames")
+  if space == "xyz" and exp.dataset.name != "h36m":
+    raise ConfigError(f"config.model.name={exp.config.model.name!r} predicts Human3.6M joint "
+                      f"positions; config.data.name must be 'h36m', not {exp.dataset.name!r}")
+  return space
+
+
+def training_clips(exp: Experiment, split: str = "train") -> list[np.ndarray]:
+  """The split's clips as the model trains on them: normalised frames, or joint positions."""
+  if model_space(exp) == "xyz":
+    from stylepred_jax.metrics import positions_m
+    return [positions_m(x) for x in exp.dataset.clips[split]]
+  return [exp.norm.normalize(x) for x in exp.dataset.clips[split]]
+
+
 def make_sampler(exp: Experiment) -> WindowSampler:
   c = exp.config
-  clips = [exp.norm.normalize(x) for x in exp.dataset.clips["train"]]
+  clips = training_clips(exp)
   cls = MartinezSampler if c.train.sampler == "martinez" else WindowSampler
   return cls(clips, exp.dataset.labels["train"], int(c.model.num_cond) + int(c.train.unroll),
              int(c.train.batch_size), seed=int(c.seed))
@@ -205,13 +228,17 @@ class Validator:
                         f"val clips (H3.6M: set config.data.val_subjects)")
     self.ws = labelled_windows(exp.dataset, c, "val")[0]
     self.exp = exp
+    self.space = model_space(exp)
     self.predict = make_predict_fn(exp.model)
 
   def __call__(self, params) -> float:
-    e = self.exp
-    err = method_errors(self.predict, params, e.norm, e.dataset.layout, self.ws.windows,
-                        self.ws.past, self.ws.horizon, int(e.config.eval.batch_size),
-                        self.ws.wrap_euler)
+    """Mean Euler error (radians) over the horizon; for a position model MPJPE (mm)."""
+    e, ws, chunk = self.exp, self.ws, int(self.exp.config.eval.batch_size)
+    if self.space == "xyz":
+      err = position_errors(self.predict, params, e.norm, "xyz", ws.windows, ws.past, ws.horizon, chunk)
+    else:
+      err = method_errors(self.predict, params, e.norm, e.dataset.layout, ws.windows, ws.past,
+                          ws.horizon, chunk, ws.wrap_euler)
     return float(np.mean(err))
 
 
@@ -235,8 +262,7 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None,
   tx = make_optimizer(c.train, run)
   rng = jax.random.PRNGKey(int(c.seed))
   init_rng, run_rng = jax.random.split(rng)
-  example = jnp.zeros((1, exp.model.num_cond, exp.layout.dim), jnp.float32)
-  state = create_train_state(exp.model, init_rng, example, tx)
+  state = create_train_state(exp.model, init_rng, example_input(exp), tx)
   ckpt = Checkpointer(workdir, int(c.train.max_to_keep))
   best = Checkpointer(workdir, 1, "checkpoints_best") if c.train.select == "val" else None
   start, best_val = 0, float("inf")
@@ -339,9 +365,8 @@ def _add_train_time(workdir: str, seconds: float, steps: int) -> None:
 
 def _restore_into(exp: Experiment, ck: Checkpointer, step: int | None = None):
   c = exp.config
-  example = jnp.zeros((1, exp.model.num_cond, exp.layout.dim), jnp.float32)
   # Only the optimiser state's structure matters for the restore target.
-  state = create_train_state(exp.model, jax.random.PRNGKey(0), example,
+  state = create_train_state(exp.model, jax.random.PRNGKey(0), example_input(exp),
                              make_optimizer(c.train, RunLength(1, 1)))
   return ck.restore(state, jax.random.PRNGKey(0), step)
 

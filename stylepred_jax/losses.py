@@ -49,3 +49,14 @@ def mse_loss(pred: jnp.ndarray, target: jnp.ndarray) -> tuple[jnp.ndarray, dict[
   l = jnp.mean(jnp.square(pred - target))
   z = jnp.zeros((), pred.dtype)
   return l, {"l_pre": l, "l_recon": z, "l_smooth": z, "l_kl": z}
+
+
+def joint_position_loss(pred: jnp.ndarray, target: jnp.ndarray) -> tuple[jnp.ndarray, dict[str, jnp.ndarray]]:
+  """siMLPe's loss (Guo et al. 2023, sec. 3.3): mean L2 distance per joint plus the same on
+  frame-to-frame velocities; (B, T, 3J) positions. Reported as l_pre and l_smooth."""
+  b, t, d = pred.shape
+  p, g = pred.reshape(b, t, d // 3, 3), target.reshape(b, t, d // 3, 3)
+  pos = jnp.mean(jnp.linalg.norm(p - g, axis=-1))
+  vel = jnp.mean(jnp.linalg.norm(jnp.diff(p, axis=1) - jnp.diff(g, axis=1), axis=-1))
+  z = jnp.zeros((), pred.dtype)
+  return pos + vel, {"l_pre": pos, "l_recon": z, "l_smooth": vel, "l_kl": z}

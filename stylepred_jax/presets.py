@@ -40,7 +40,13 @@ PRESETS: dict[str, dict[str, Any]] = {
     "seq2seq_unsup_adam": {**_RNN, "model.name": "seq2seq", **_ADAM},
     "tprnn_adam": {**_RNN, "model.name": "tprnn", **_ADAM},
     # siMLPe (H3.6M 3D protocol): with --config.model.simlpe.weights, the authors' release.
-    "simlpe": {"model.name": "simlpe"},
+    # Trained here as the authors do (their Adam, lr drop, L2, batch 256, 10-frame targets,
+    # time-reversal augmentation, 50 conditioning frames).
+    "simlpe": {"model.name": "simlpe", "model.num_cond": 50, "train.unroll": 10,
+               "train.optimizer": "adam", "train.learning_rate": 3e-4, "train.lr_decay_per_epoch": 1.0,
+               "train.lr_drop_at": 0.75, "train.lr_drop_to": 1e-5, "train.weight_decay": 1e-4,
+               "train.batch_size": 256, "train.augment_reverse": True, "train.grad_clip": 0.0,
+               "train.loss": "auto"},
     "zero_velocity": {"model.name": "zero_velocity"},
     "constant_velocity": {"model.name": "constant_velocity"},
 }

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import optax
 from flax.training import train_state
 
-from stylepred_jax.losses import motion_loss, mse_loss
+from stylepred_jax.losses import joint_position_loss, motion_loss, mse_loss
 from stylepred_jax.rollout import rollout
 
 
@@ -44,11 +44,19 @@ class RunLength:
 
 
 def learning_rate_schedule(tcfg, run: RunLength) -> optax.Schedule:
-  """lr * decay^epoch, staircase per epoch (paper sec. 4.2.3: 0.005, x0.98 per epoch)."""
+  """lr * decay^epoch, staircase per epoch (paper sec. 4.2.3: 0.005, x0.98 per epoch).
+
+  With `lr_drop_at` in (0, 1) the lr becomes `lr_drop_to` from that fraction of
+  the run on (siMLPe: 3e-4, then 1e-5 after 30k of 40k updates).
+  """
   lr0, decay = float(tcfg.learning_rate), float(tcfg.lr_decay_per_epoch)
+  drop_at, drop_to = float(tcfg.lr_drop_at), float(tcfg.lr_drop_to)
 
   def schedule(step):
-    return lr0 * decay ** run.epoch(step).astype(jnp.float32)
+    lr = lr0 * decay ** run.epoch(step).astype(jnp.float32)
+    if drop_at > 0:
+      lr = jnp.where(jnp.asarray(step) >= int(round(drop_at * run.num_steps)), drop_to, lr)
+    return lr
   return schedule
 
 
@@ -58,6 +66,8 @@ def make_optimizer(tcfg, run: RunLength) -> optax.GradientTransformation:
   if tcfg.grad_clip and tcfg.grad_clip > 0:
     parts.append(optax.clip_by_global_norm(tcfg.grad_clip))
   lr = learning_rate_schedule(tcfg, run)
+  if float(tcfg.weight_decay) > 0:      # L2 added to the gradient, as torch.optim.Adam's weight_decay
+    parts.append(optax.add_decayed_weights(float(tcfg.weight_decay)))
   name = tcfg.optimizer
   if name == "adam":
     parts.append(optax.adam(lr))
@@ -104,8 +114,8 @@ def make_train_step(model: nn.Module, tcfg, run: RunLength, loss: str = "paper",
   weights = {k: float(tcfg.loss_weights[k]) for k in ("kl", "pre", "recon", "smooth")}
   schedule = learning_rate_schedule(tcfg, run)
   skip = tcfg.on_nonfinite == "skip"
-  if loss not in ("paper", "mse"):
-    raise ValueError(f"config.train.loss={loss!r}; expected 'paper' or 'mse'")
+  if loss not in ("paper", "mse", "joint_position"):
+    raise ValueError(f"config.train.loss={loss!r}; expected 'paper', 'mse' or 'joint_position'")
 
   def train_step(state: train_state.TrainState, batch: dict[str, Any], rng: jax.Array):
     frames = batch["frames"]
@@ -117,6 +127,14 @@ def make_train_step(model: nn.Module, tcfg, run: RunLength, loss: str = "paper",
     mask = jax.random.bernoulli(mask_rng, p_teacher, (b, k))
 
     def loss_fn(params):
+      if loss == "joint_position":        # a chunk model (siMLPe): one call, its own loss
+        if k != int(model.chunk):
+          raise ValueError(f"config.train.unroll={k}: a chunk model trains on its chunk of "
+                           f"{model.chunk} frames; set train.unroll={model.chunk}")
+        flip = jax.random.bernoulli(mask_rng, 0.5 if tcfg.augment_reverse else 0.0, (b,))
+        f = jnp.where(flip[:, None, None], frames[:, ::-1], frames)
+        pred = model.apply({"params": params}, f[:, :n], train=True)["pred"]
+        return joint_position_loss(pred, f[:, n:n + pred.shape[1]])
       preds, out = rollout(model, params, frames[:, :n], k, train=True, rng=model_rng,
                            teacher=frames[:, n:], teacher_mask=mask,
                            stop_feedback_grad=not tcfg.backprop_through_feedback)

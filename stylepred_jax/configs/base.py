@@ -63,9 +63,13 @@ def get_base_config() -> ml_collections.ConfigDict:
   t.steps_per_epoch = 0           # with num_steps = 0: steps of one epoch (0: one data pass)
   t.learning_rate = 5e-3
   t.lr_decay_per_epoch = 0.98
+  t.lr_drop_at = 0.0              # > 0: lr = lr_drop_to from this fraction of the run on (siMLPe: 0.75)
+  t.lr_drop_to = 1e-5
+  t.weight_decay = 0.0            # L2 on the gradient, torch Adam style (siMLPe: 1e-4)
+  t.augment_reverse = False       # joint_position loss: reverse each window in time with p = 0.5 (siMLPe)
   t.grad_clip = 0.0               # 0: off (the paper does not clip)
   t.optimizer = "adam"            # adam | sgd
-  t.loss = "auto"                 # auto (the model's own) | paper (eq. 9-10) | mse
+  t.loss = "auto"                 # auto (the model's own) | paper (eq. 9-10) | mse | joint_position (siMLPe)
   t.teacher_start = 1.0           # scheduled sampling P at epoch 0
   t.teacher_decay_per_epoch = 0.025
   t.teacher_floor = 0.0

@@ -4,7 +4,7 @@ Schema (`eval/results.json`):
 
   {"protocol", "dataset", "split", "unit": "radians", "methods": [...],
    "checkpoint": {...}, "missing_files": [...],
-   "sets": {set: {"horizons_ms", "fingerprint", "missing",
+   "sets": {set: {"horizons_ms", "fingerprint", "missing", "metric", "unit" (radians | mm),
                   "labels": {label or "average": {method: summary}}}}}
 
 Per-window errors for paired comparisons go to `eval/errors.npz` beside it.
@@ -34,10 +34,13 @@ def _cell(m: Mapping, i: int) -> str:
 def set_markdown(name: str, s: Mapping, title: str = "") -> str:
   hms = s["horizons_ms"]
   labels = [l for l in s["labels"] if l != "average"] + ["average"]
+  unit = s.get("unit", UNIT)
+  what = "MPJPE (3D joint error)" if unit == "mm" else "Euler-angle error"
+  npss = (f"NPSS over the first {s.get('npss_ms', 1000)} ms of the predicted future (lower is "
+          f"better)" if unit != "mm" else "NPSS n/a (positions)")
   lines = [f"### {title or name}", "",
-           f"Euler-angle error ({UNIT}), mean [95% cluster-bootstrap CI]; NPSS over the first "
-           f"{s.get('npss_ms', 1000)} ms of the predicted future (lower is better); n windows from "
-           f"n_clusters independent clips or sequences.", "",
+           f"{what} ({unit}), mean [95% t-interval over the n_clusters independent clips or "
+           f"sequences]; {npss}; n windows.", "",
            "| label | method | " + " | ".join(f"{h} ms" for h in hms) + " | NPSS | n | n_clusters |",
            "|---" * (len(hms) + 5) + "|"]
   for lab in labels:
@@ -70,7 +73,9 @@ def results_rows(res: Mapping):
 
 def results_csv(res: Mapping) -> str:
   buf = io.StringIO()
-  buf.write(f"# Euler-angle error in {UNIT}; ci = 95% cluster bootstrap\n")
+  units = {k: s.get("unit", UNIT) for k, s in res["sets"].items()}
+  buf.write("# error per set in its unit: " + ", ".join(f"{k} {u}" for k, u in units.items())
+            + " (radians: Euler-angle error; mm: MPJPE); ci = 95% t-interval over independent units\n")
   buf.write("set,label,method,horizon_ms,mean,ci_low,ci_high,n,n_clusters\n")
   for row in results_rows(res):
     buf.write(",".join("" if v is None else (f"{v:.6f}" if isinstance(v, float) else str(v))

@@ -102,7 +102,7 @@ class SiMLPe(nn.Module):
     return {"pred": y + past[:, -1:]}
 
 
-@register_model("simlpe", loss="simlpe")
+@register_model("simlpe", loss="joint_position")
 def build(cfg, layout) -> SiMLPe:
   s = cfg.simlpe
   return SiMLPe(seq_len=int(s.seq_len), dim=int(s.dim), num_layers=int(s.num_layers),
