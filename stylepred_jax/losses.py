@@ -56,7 +56,14 @@ def joint_position_loss(pred: jnp.ndarray, target: jnp.ndarray) -> tuple[jnp.nda
   frame-to-frame velocities; (B, T, 3J) positions. Reported as l_pre and l_smooth."""
   b, t, d = pred.shape
   p, g = pred.reshape(b, t, d // 3, 3), target.reshape(b, t, d // 3, 3)
-  pos = jnp.mean(jnp.linalg.norm(p - g, axis=-1))
-  vel = jnp.mean(jnp.linalg.norm(jnp.diff(p, axis=1) - jnp.diff(g, axis=1), axis=-1))
+  pos = jnp.mean(_norm(p - g))
+  vel = jnp.mean(_norm(jnp.diff(p, axis=1) - jnp.diff(g, axis=1)))
   z = jnp.zeros((), pred.dtype)
   return pos + vel, {"l_pre": pos, "l_recon": z, "l_smooth": vel, "l_kl": z}
+
+
+def _norm(x: jnp.ndarray) -> jnp.ndarray:
+  """L2 norm over the last axis with gradient 0 at 0 (as torch.norm), not NaN."""
+  sq = jnp.sum(jnp.square(x), axis=-1)
+  pos = sq > 0
+  return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)
