@@ -62,7 +62,7 @@ def test_compare_writes_tables_and_paired_differences(smoke, tmp_path):
                 budget_frames=8 * 3 * 4)
   md = (tmp_path / "compare.md").read_text()
   assert "| **average** | stylepred N=2 |" in md and "| neutral | zero-velocity |" in md
-  assert "stylepred - zero_velocity" in md
+  assert "| Zhong et al. (stylepred) - zero-velocity |" in md
   saved = json.load(open(tmp_path / "compare.json"))
   assert set(saved["tables"]["labelled4"]["average"]) == {"stylepred", "stylepred_n2", "zero_velocity"}
   p = saved["paired"]["labelled4"]["average"]["stylepred - zero_velocity"]
@@ -70,8 +70,33 @@ def test_compare_writes_tables_and_paired_differences(smoke, tmp_path):
   a = saved["tables"]["labelled4"]["average"]["stylepred"]["mean"]
   b = saved["tables"]["labelled4"]["average"]["zero_velocity"]["mean"]
   np.testing.assert_allclose(p["mean"], np.subtract(a, b), atol=1e-6)
-  assert saved["budget"]["stylepred"]["frames"] == 8 * 3 * 4 and saved["budget"]["stylepred"]["steps"] == 4
-  assert out["budget"]["zero_velocity"]["frames"] == 0
+  b = saved["budget"]["stylepred"]["seed0"]
+  assert b["frames"] == 8 * 3 * 4 and b["steps"] == 4
+  assert out["budget"]["zero_velocity"]["seed0"]["frames"] == 0
+
+
+def test_compare_over_seeds(smoke, tmp_path):
+  """--seeds: one workdir per trained method and seed, seed-aware summaries, no retraining."""
+  from stylepred_jax.compare import compare
+  smoke.train.num_steps = 2
+  out = compare(smoke, str(tmp_path), ["stylepred", "zero_velocity"], seeds=(0, 1, 2))
+  for k in (0, 1, 2):
+    assert (tmp_path / "stylepred" / f"seed{k}" / "eval" / "results.json").is_file()
+  assert not (tmp_path / "zero_velocity" / "seed0").exists()
+  saved = json.load(open(tmp_path / "compare.json"))
+  m = saved["tables"]["labelled4"]["average"]["stylepred"]
+  assert m["n_seeds"] == 3 and len(m["seed_sd"]) == 6 and len(m["seed_means"]) == 3
+  np.testing.assert_allclose(m["mean"], np.mean(m["seed_means"], 0), atol=1e-9)
+  assert saved["tables"]["labelled4"]["average"]["zero_velocity"]["n_seeds"] == 1
+  p = saved["paired"]["labelled4"]["average"]["stylepred - zero_velocity"]
+  assert p["n_seeds"] == [3, 1] and len(p["share_a_lower"]) == 6 and len(p["p_holm"]) == 6
+  seeds_differ = np.ptp(np.asarray(m["seed_means"]), 0).max() > 0
+  assert seeds_differ, "three seeds trained identical models"
+  t = [json.load(open(tmp_path / "stylepred" / f"seed{k}" / "train_time.json"))["steps"] for k in (0, 1, 2)]
+  compare(smoke, str(tmp_path), ["stylepred", "zero_velocity"], seeds=(0, 1, 2))   # resumes: no new steps
+  t2 = [json.load(open(tmp_path / "stylepred" / f"seed{k}" / "train_time.json"))["steps"] for k in (0, 1, 2)]
+  assert t == t2 == [2, 2, 2]
+  assert out["n_seeds"]["stylepred"] == 3
 
 
 def test_compare_rejects_unknown_methods_before_training(smoke, tmp_path):
