@@ -53,9 +53,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 # Names as the papers' tables print them.
 DISPLAY = {"stylepred": "Zhong et al. (stylepred)", "stylepred_wo_se": "w/o SE",
-           "stylepred_fc_gauss": "FC + Gaussian", "seq2seq_sup": "Seq2seq (residual sup.)",
+           "stylepred_fc_gauss": "FC + Gaussian", "seq2seq_sup": "Seq2seq (residual sup., label one-hot: privileged)",
            "seq2seq_unsup": "Seq2seq (residual unsup.)", "tprnn": "TP-RNN",
-           "seq2seq_sup_adam": "Seq2seq (residual sup., Adam)",
+           "seq2seq_sup_adam": "Seq2seq (residual sup., Adam; label one-hot: privileged)",
            "seq2seq_unsup_adam": "Seq2seq (residual unsup., Adam)", "tprnn_adam": "TP-RNN (Adam)",
            "simlpe": "siMLPe", "zero_velocity": "zero-velocity", "constant_velocity": "constant-velocity",
            **{f"stylepred_n{n}": f"stylepred N={n}" for n in range(2, 7)}}
