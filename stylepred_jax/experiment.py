@@ -114,17 +114,17 @@ def _fmt_time(s: float) -> str:
 def model_space(exp: Experiment) -> str:
   """"frames" (normalised frames of the data's layout) or "xyz" (H3.6M joint positions, m)."""
   space = getattr(exp.model, "space", "frames")
-  if space == "xyz" and exp.dataset.name != "h36m":
-    raise ConfigError(f"config.model.name={exp.config.model.name!r} predicts Human3.6M joint "
-                      f"positions; config.data.name must be 'h36m', not {exp.dataset.name!r}")
+  if space == "xyz" and exp.dataset.positions is None:
+    raise ConfigError(f"config.model.name={exp.config.model.name!r} predicts joint positions, "
+                      f"and dataset {exp.dataset.name!r} (config.data.name) has none "
+                      f"(a dataset with a 3D protocol sets MotionDataset.positions)")
   return space
 
 
 def training_clips(exp: Experiment, split: str = "train") -> list[np.ndarray]:
   """The split's clips as the model trains on them: normalised frames, or joint positions."""
   if model_space(exp) == "xyz":
-    from stylepred_jax.metrics import positions_m
-    return [positions_m(x) for x in exp.dataset.clips[split]]
+    return [exp.dataset.positions(x) for x in exp.dataset.clips[split]]
   return [exp.norm.normalize(x) for x in exp.dataset.clips[split]]
 
 

@@ -310,11 +310,3 @@ def mpjpe(pred32: np.ndarray, gt32: np.ndarray) -> np.ndarray:
   """
   filled = fill_skeleton(np.asarray(pred32)[..., list(PREDICTED), :], gt32)
   return np.linalg.norm(filled - np.asarray(gt32), axis=-1).mean(-1)
-
-
-def positions_m(frames: np.ndarray) -> np.ndarray:
-  """(..., 99+) raw frames -> (..., 66) positions of the 22 predicted joints in metres
-  (the input representation of position-space models such as siMLPe)."""
-  from stylepred_jax.data import h36m
-  p = np.asarray(h36m.joint_positions_mm(np.asarray(frames, np.float64)))[..., list(PREDICTED), :]
-  return (p / 1000.0).reshape(*p.shape[:-2], 66).astype(np.float32)

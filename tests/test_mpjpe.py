@@ -117,7 +117,7 @@ def test_released_weights_reproduce_the_authors_walking_numbers(h36m_root, h36m_
   gt = np.asarray(h36m.joint_positions_mm(w[:, 50:].astype(np.float64)))
   model = simlpe.SiMLPe()
   params = simlpe.load_released(str(WEIGHTS), model)
-  pred = np.asarray(make_predict_fn(model)(params, jnp.asarray(metrics.positions_m(w[:, :50])), 25))
+  pred = np.asarray(make_predict_fn(model)(params, jnp.asarray(h36m.positions_m(w[:, :50])), 25))
   pred32 = metrics.fill_skeleton(pred.astype(np.float64).reshape(256, 25, 22, 3) * 1000.0, gt)
   err = metrics.mpjpe(pred32, gt).mean(0)[[1, 3, 7, 9, 13, 24]]
   np.testing.assert_allclose(err, [9.7, 19.2, 34.2, 39.8, 48.0, 56.1], atol=0.15)

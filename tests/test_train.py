@@ -134,7 +134,7 @@ def test_train_and_evaluate_writes_results(smoke, tmp_path):
   md = (tmp_path / "eval" / "results.md").read_text()
   assert "| zero_velocity |" in md and "1000 ms" in md and "n_clusters" in md
   csv = (tmp_path / "eval" / "results.csv").read_text().splitlines()
-  assert csv[0].startswith("# Euler-angle error in radians")
+  assert csv[0].startswith("# error per set in its unit: labelled4 radians")
   assert csv[1] == "set,label,method,horizon_ms,mean,ci_low,ci_high,n,n_clusters"
   assert len(csv) == 2 + 8 * 2 * 6
   # Re-evaluating the checkpoint gives the same numbers, with the stored normaliser.

@@ -264,7 +264,7 @@ def build(cfg) -> MotionDataset:
     names[split] = [f"S{k[0]}/{k[1]}_{k[2]}" for k in keys]
   return MotionDataset(name="h36m", layout=layout(), fps=FPS, label_names=actions,
                        clips=clips, labels=labels, names=names, missing_files=missing_all,
-                       skeleton=skeleton(), to_motion=to_motion)
+                       skeleton=skeleton(), to_motion=to_motion, positions=positions_m)
 
 
 def joint_positions_mm(frames):
@@ -291,3 +291,11 @@ def joint_positions_mm(frames):
     pos.append(xp.einsum("k,...kl->...l", off[j], rp) + pos[p])
     glob.append(rot[..., j, :, :] @ rp)
   return xp.stack(pos, -2)
+
+
+def positions_m(frames) -> np.ndarray:
+  """(..., 99+) raw frames -> (..., 66) positions of the 3D protocol's 22 predicted joints
+  (`metrics.PREDICTED`) in metres: the input of position-space models such as siMLPe."""
+  from stylepred_jax.metrics import PREDICTED
+  p = np.asarray(joint_positions_mm(np.asarray(frames, np.float64)))[..., list(PREDICTED), :]
+  return (p / 1000.0).reshape(*p.shape[:-2], 3 * len(PREDICTED)).astype(np.float32)

@@ -34,7 +34,10 @@ class MotionDataset:
   a human-readable id per clip; `missing_files` lists expected files that
   were not found; `skeleton` is the dataset's kinematic tree as a BVH
   template and `to_motion(frames)` turns raw (T, D) frames in `layout` into a
-  `bvh.BVHMotion` on it (forward kinematics, plots, BVH export).
+  `bvh.BVHMotion` on it (forward kinematics, plots, BVH export);
+  `positions(frames)` (datasets with a 3D protocol) maps raw (..., D) frames
+  to the (..., 3J) joint positions in metres that position-space models
+  (siMLPe) see.
   """
   name: str
   layout: FrameLayout
@@ -46,6 +49,7 @@ class MotionDataset:
   missing_files: list[str] = dataclasses.field(default_factory=list)
   skeleton: object = None
   to_motion: Callable[[np.ndarray], object] | None = None
+  positions: Callable[[np.ndarray], np.ndarray] | None = None
   label_one_hot: bool = False
   raw_columns: tuple[int, ...] = ()   # columns the normaliser passes through unscaled (one-hot)
 

@@ -86,13 +86,13 @@ def position_errors(predict: Callable, params, norm: Normalizer, space: str, win
 
   `space="frames"`: the method predicts normalised frames, which are de-normalised and
   put through the protocol's kinematics (`data.h36m.joint_positions_mm`).
-  `space="xyz"`: it maps the past 22-joint positions in metres (`metrics.positions_m`)
+  `space="xyz"`: it maps the past 22-joint positions in metres (`data.h36m.positions_m`)
   to future ones. The ground truth is the raw future through the same kinematics.
   """
   from stylepred_jax.data import h36m
   gt32 = np.asarray(h36m.joint_positions_mm(np.asarray(windows[:, past:past + horizon], np.float64)))
   if space == "xyz":
-    pred = predict_in_chunks(predict, params, metrics.positions_m(windows[:, :past]), horizon, chunk)
+    pred = predict_in_chunks(predict, params, h36m.positions_m(windows[:, :past]), horizon, chunk)
     pred32 = metrics.fill_skeleton(np.asarray(pred, np.float64).reshape(*pred.shape[:2], 22, 3) * 1000.0,
                                    gt32)
   else:

@@ -2,7 +2,7 @@
 
 A position-space baseline of the 3D protocol (docs/baselines.md "siMLPe"). Input:
 the last N = 50 frames of the 22 moving joints' positions in metres, (B, 50, 66)
-(`metrics.positions_m`). Forward pass, as the authors' H3.6M configuration:
+(the dataset's `positions`). Forward pass, as the authors' H3.6M configuration:
 
   c = DCT x                               orthonormal DCT-II over the 50 frames
   f = fc_in(c)                            66 -> 66 on every frame
