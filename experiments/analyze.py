@@ -70,6 +70,31 @@ def main(argv):
     md.append(f"| {k} | {r['mean']:.4f} ± {r['std']:.4f} | {r['paper'][0]:.4f} ± {r['paper'][1]:.4f} |")
   md.append(f"\nOrdering single action < stylized walking < all actions holds: {out['ordering_holds']} "
             f"(with unwrapped Euler angles: {out['ordering_holds_unwrapped']})\n")
+  # Sensitivity: equally plausible readings of the paper, and the draw itself (seeds 0-4).
+  from stylepred_jax.data import h36m as h36m_data
+  raw50 = []
+  for s_ in hc.data.train_subjects:
+    for sub in (1, 2):
+      f = h36m_data.file_path(hc.data.root, s_, _ACTION.value, sub)
+      if f.is_file():
+        raw50.append(h36m_data.with_root_velocity(h36m_data.load_file(f)))
+  one = [c for c, l in zip(ds.clips["train"], ds.labels["train"]) if l == a]
+  sens = {
+      "h36m_single_action": analysis.sensitivity(
+          lambda k: analysis.draw_sequences(one, _NUM.value, _LEN.value, k), ds.layout,
+          draw_50hz=lambda k: analysis.draw_sequences(raw50, _NUM.value, 2 * _LEN.value, k)),
+      "h36m_all_actions": analysis.sensitivity(
+          lambda k: analysis.draw_sequences(ds.clips["train"], _NUM.value, _LEN.value, k), ds.layout),
+      "stylized_walking": analysis.sensitivity(
+          lambda k: analysis.draw_sequences(clips, _NUM.value, _LEN.value, k), sds.layout)}
+  out["sensitivity"] = sens
+  md.append("Sensitivity (mean over 5 draws of 100 sequences, [min, max] over the draws):\n")
+  md.append("| reading | " + " | ".join(sens) + " |")
+  md.append("|---" * (len(sens) + 1) + "|")
+  for reading in sens["h36m_single_action"]:
+    cells = [f"{sens[k][reading]['mean']:.2f} [{sens[k][reading]['min']:.2f}, {sens[k][reading]['max']:.2f}]"
+             if reading in sens[k] else "n/a" for k in sens]
+    md.append(f"| {reading} | " + " | ".join(cells) + " |")
   io_util.atomic_write_json(os.path.join(_WORKDIR.value, "npss_table.json"), out)
   io_util.atomic_write_text(os.path.join(_WORKDIR.value, "npss_table.md"), "\n".join(md))
   print("\n".join(md))

@@ -38,12 +38,44 @@ def euler(windows: np.ndarray, layout: FrameLayout) -> np.ndarray:
   return np.asarray(metrics.to_euler(jnp.asarray(windows), layout))
 
 
-def npss_between_halves(seq_euler: np.ndarray, repeats: int = 10, seed: int = 0) -> tuple[float, float, list]:
+def npss_between_halves(seq_euler: np.ndarray, repeats: int = 10, seed: int = 0,
+                        power: str = "real") -> tuple[float, float, list]:
   """(mean, std, values) of NPSS between random halves, paired sequence by sequence."""
   rng = np.random.default_rng(seed)
   n = len(seq_euler) // 2
   vals = []
   for _ in range(repeats):
     p = rng.permutation(len(seq_euler))
-    vals.append(metrics.npss(seq_euler[p[:n]], seq_euler[p[n:2 * n]]))
+    vals.append(metrics.npss(seq_euler[p[:n]], seq_euler[p[n:2 * n]], power=power))
   return float(np.mean(vals)), float(np.std(vals)), vals
+
+
+def expmaps(windows: np.ndarray, layout: FrameLayout) -> np.ndarray:
+  """(S, T, D) frames -> (S, T, 3J) exp-maps of the scored joints (the Euler variant's twin)."""
+  idx = [c for j in layout.scored_joints for c in layout.rot_columns[j]]
+  return np.asarray(windows, np.float64)[..., idx]
+
+
+def sensitivity(draw, layout: FrameLayout, seeds=(0, 1, 2, 3, 4), repeats: int = 10,
+                draw_50hz=None) -> dict:
+  """The Table 1 value of one set under equally plausible readings of the paper.
+
+  `draw(seed)` returns (S, T, D) 25 Hz sequences; `draw_50hz(seed)` the same at 50 Hz
+  (or None). Per reading, the mean over the draws `seeds` of the mean over
+  `repeats` splits, and the range over draws: 25 Hz Euler real-part power (the
+  default), |FFT|^2, exp-maps instead of Euler angles, 50 Hz.
+  """
+  readings = {"euler, Re(FFT)^2, 25 Hz": lambda k: (euler(draw(k), layout), "real"),
+              "euler, |FFT|^2, 25 Hz": lambda k: (euler(draw(k), layout), "abs"),
+              "exp-map, Re(FFT)^2, 25 Hz": lambda k: (expmaps(draw(k), layout), "real")}
+  if draw_50hz is not None:
+    readings["euler, Re(FFT)^2, 50 Hz"] = lambda k: (euler(draw_50hz(k), layout), "real")
+  out = {}
+  for name, make in readings.items():
+    per_draw = []
+    for k in seeds:
+      x, power = make(k)
+      per_draw.append(npss_between_halves(x, repeats, k, power)[0])
+    out[name] = {"mean": float(np.mean(per_draw)), "min": float(np.min(per_draw)),
+                 "max": float(np.max(per_draw)), "per_draw": per_draw}
+  return out

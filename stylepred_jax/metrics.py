@@ -263,7 +263,7 @@ def seed_paired_summary(errors_a: np.ndarray, errors_b: np.ndarray, frames: tupl
           "n_seeds": [int(a.shape[0]), int(b.shape[0])], "share_a_lower": share.tolist()}
 
 
-def npss(pred: np.ndarray, gt: np.ndarray) -> float:
+def npss(pred: np.ndarray, gt: np.ndarray, power: str = "real") -> float:
   """Normalized Power Spectrum Similarity (Gopalakrishnan et al., CVPR 2019).
 
   (S, T, D) Euler angles of predictions and ground truth. Per (sequence,
@@ -271,13 +271,15 @@ def npss(pred: np.ndarray, gt: np.ndarray) -> float:
   spectrum is normalised to sum 1 (an all-zero spectrum stays 0), cumulated
   over frequency, and the EMD is the L1 distance of the two cumulative
   sums. NPSS is the mean EMD weighted by the ground truth's total power.
-  Lower is better; 0 for identical spectra.
+  Lower is better; 0 for identical spectra. `power="abs"` uses |FFT|^2 instead
+  (a reading of the definition the reference code does not use).
   """
   pred, gt = np.asarray(pred, np.float64), np.asarray(gt, np.float64)
   if pred.shape != gt.shape or pred.ndim != 3:
     raise ValueError(f"npss: expected two (S, T, D) arrays of one shape, got {pred.shape}, {gt.shape}")
-  p_pow = np.real(np.fft.fft(pred, axis=1)) ** 2
-  g_pow = np.real(np.fft.fft(gt, axis=1)) ** 2
+  part = {"real": np.real, "abs": np.abs}[power]
+  p_pow = part(np.fft.fft(pred, axis=1)) ** 2
+  g_pow = part(np.fft.fft(gt, axis=1)) ** 2
   p_tot, g_tot = p_pow.sum(1, keepdims=True), g_pow.sum(1, keepdims=True)
   p_norm = np.divide(p_pow, p_tot, out=np.zeros_like(p_pow), where=p_tot > 0)
   g_norm = np.divide(g_pow, g_tot, out=np.zeros_like(g_pow), where=g_tot > 0)
