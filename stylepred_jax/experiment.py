@@ -242,8 +242,22 @@ class Validator:
     return float(np.mean(err))
 
 
+def _workdir_lock(workdir: str):
+  """The workdir's exclusive lock (`workdir.WorkdirLock`); taken by the writing process only."""
+  import contextlib
+  return wd.WorkdirLock(workdir) if parallel.is_writer() else contextlib.nullcontext()
+
+
 def train(exp: Experiment, workdir: str, stop_after: int | None = None,
           on_step: Callable[[int], None] | None = None):
+  """`_train` under the workdir's lock (a second run on the same workdir stops in one line)."""
+  wd.ensure_workdir(workdir)
+  with _workdir_lock(workdir):
+    return _train(exp, workdir, stop_after, on_step)
+
+
+def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
+           on_step: Callable[[int], None] | None = None):
   """Train (or resume) in `workdir`; returns the final TrainState.
 
   `stop_after` ends the loop early at that global step (as a kill would), for
@@ -413,6 +427,13 @@ def evaluation_methods(exp: Experiment, params) -> dict[str, tuple[Callable, Any
 
 
 def evaluate(exp: Experiment, workdir: str, params=None, checkpoint: dict | None = None) -> dict:
+  """`_evaluate` under the workdir's lock."""
+  wd.ensure_workdir(workdir)
+  with _workdir_lock(workdir):
+    return _evaluate(exp, workdir, params, checkpoint)
+
+
+def _evaluate(exp: Experiment, workdir: str, params=None, checkpoint: dict | None = None) -> dict:
   """Evaluate the configured model (the selected checkpoint unless `params`) and zero-velocity."""
   c = exp.config
   wd.ensure_workdir(workdir)

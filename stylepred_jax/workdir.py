@@ -46,9 +46,89 @@ def config_dict(config) -> dict:
 
 
 def ensure_workdir(workdir: str) -> None:
+  """The workdir exists and is writable, or one line says why (before any work is done)."""
   if os.path.exists(workdir) and not os.path.isdir(workdir):
     raise ConfigError(f"--workdir={workdir} exists and is not a directory")
-  os.makedirs(workdir, exist_ok=True)
+  try:
+    os.makedirs(workdir, exist_ok=True)
+    probe = os.path.join(workdir, f".write_probe.{os.getpid()}")
+    with open(probe, "w", encoding="utf-8") as f:
+      f.write("")
+    os.remove(probe)
+  except OSError as e:
+    raise ConfigError(f"--workdir={workdir} is not writable ({e.strerror or e})") from None
+
+
+LOCK_NAME = "lock.json"
+_HELD: dict[str, list] = {}          # abs workdir -> [file object, depth]: re-entrant in one process
+
+
+class WorkdirLock:
+  """An exclusive `fcntl` lock on WORKDIR/lock.json, which records pid, host, command and time.
+
+  A second run on the same workdir stops with one line naming the holder. The
+  kernel drops the lock when its process dies, so a lock file left by a killed
+  run is taken over (with a warning naming the old holder). Re-entrant within
+  one process (train then evaluate).
+  """
+
+  def __init__(self, workdir: str):
+    self.key = os.path.abspath(workdir)
+    self.path = os.path.join(self.key, LOCK_NAME)
+
+  def __enter__(self):
+    import fcntl
+    import socket
+    import sys
+    import time
+    from absl import logging
+    if self.key in _HELD:
+      _HELD[self.key][1] += 1
+      return self
+    ensure_workdir(self.key)
+    f = open(self.path, "a+", encoding="utf-8")
+    try:
+      fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+      f.seek(0)
+      holder = f.read().strip() or "an unknown process"
+      f.close()
+      try:
+        h = json.loads(holder)
+        holder = f"pid {h['pid']} on {h['host']} since {h['started']} ({h['command']})"
+      except (ValueError, KeyError, TypeError):
+        pass
+      raise ConfigError(f"--workdir={self.key} is in use by {holder}; wait for it or use another "
+                        f"--workdir") from None
+    f.seek(0)
+    old = f.read().strip()
+    if old:
+      logging.warning("%s: taking over a stale lock (its process is gone): %s", self.path, old)
+    rec = {"pid": os.getpid(), "host": socket.gethostname(), "command": " ".join(sys.argv),
+           "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+    f.seek(0)
+    f.truncate()
+    f.write(json.dumps(rec) + "\n")
+    f.flush()
+    _HELD[self.key] = [f, 1]
+    return self
+
+  def __exit__(self, *exc):
+    import fcntl
+    entry = _HELD.get(self.key)
+    if entry is None:
+      return False
+    entry[1] -= 1
+    if entry[1] == 0:
+      f = entry[0]
+      del _HELD[self.key]
+      try:
+        f.seek(0)
+        f.truncate()                       # a clean exit leaves an empty (not stale) lock file
+      finally:
+        fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+        f.close()
+    return False
 
 
 def config_diff(old: Mapping, new: Mapping) -> list[tuple[str, Any, Any]]:
