@@ -293,11 +293,12 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
   run_rng = jax.device_put(run_rng, parallel.replicated(mesh))
   logging.info("%s", parallel.describe(mesh))
   num_params = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
-  logging.info("model %s: %d parameters; %d training windows (%d steps per data pass); "
-               "%d steps in %d epochs of %.1f steps; K=%d, batch %d, loss %s",
-               c.model.name, num_params, sampler.num_windows, sampler.steps_per_pass, run.num_steps,
-               run.num_epochs, run.num_steps / run.num_epochs, int(c.train.unroll),
-               int(c.train.batch_size), resolve_loss(c))
+  logging.info("model %s: %d parameters, loss %s; %d training windows", c.model.name, num_params,
+               resolve_loss(c), sampler.num_windows)
+  logging.info("run: %d steps of batch %d, K=%d (%.2f data passes of %d steps); the lr and P "
+               "schedules count %d epochs of %g steps", run.num_steps, int(c.train.batch_size),
+               int(c.train.unroll), run.num_steps / max(sampler.steps_per_pass, 1),
+               sampler.steps_per_pass, run.num_epochs, round(run.num_steps / run.num_epochs, 2))
   train_step = make_train_step(exp.model, c.train, run, loss=resolve_loss(c), mesh=mesh)
   validator = Validator(exp) if int(c.train.val_every) > 0 else None
   if stop_after is None and int(c.train.stop_after) > 0:
@@ -306,13 +307,16 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
   log_every, ckpt_every = int(c.train.log_every), int(c.train.checkpoint_every)
   mlog = MetricsLog(workdir, start, bool(c.train.tensorboard)) if parallel.is_writer() else None
   meta_static = describe(exp)
-  t0, s0, skipped = time.time(), start, 0
+  t0, t1, s0, skipped = time.time(), None, start, 0
   batches = sampler.iterate(start)
   try:
     for step in range(start, end):
       batch = parallel.put_batch(parallel.process_slice(next(batches)), mesh)
       state, m = train_step(state, batch, run_rng)
       done = step + 1
+      if t1 is None:
+        jax.block_until_ready(m["loss"])
+        t1 = time.time()
       loss = float(m["loss"])                                   # syncs: one scalar per step
       if c.train.on_nonfinite == "skip":
         skipped += int(m["skipped"])
@@ -326,7 +330,9 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
       rec = None
       if done % log_every == 0 or done == end:
         mh = jax.device_get(m)
-        rate = (done - s0) / max(time.time() - t0, 1e-9)
+        # Steps/s and ETA from the end of the first (compiling) step on, when there is one.
+        rate = ((done - s0 - 1) / max(time.time() - t1, 1e-9) if t1 is not None and done > s0 + 1
+                else (done - s0) / max(time.time() - t0, 1e-9))
         rec = {"step": done, **{k: float(v) for k, v in mh.items()}, "steps_per_s": rate,
                "skipped_total": skipped, "num_devices": int(mesh.devices.size)}
         terms = "  ".join(f"{k[2:]} {float(v):.4f}" for k, v in sorted(mh.items()) if k.startswith("l_"))
