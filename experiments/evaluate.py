@@ -1,20 +1,5 @@
-"""Evaluate the selected checkpoint in --workdir (or a parameter-free baseline).
-
-  python -m experiments.evaluate --config=configs/synthetic.py --workdir=DIR
-
-The normaliser comes from the workdir's checkpoint; the config must match the
-workdir's `config.json` (eval.* may differ).
-"""
-from experiments._common import FLAGS, define_config, run_main
-from stylepred_jax.experiment import evaluate, report_markdown, setup
-
-_CONFIG = define_config()
-
-
-def _body():
-  res = evaluate(setup(_CONFIG.value, FLAGS.workdir), FLAGS.workdir)
-  print(report_markdown(res))
-
+"""`python -m experiments.evaluate` = `stylepred-evaluate`: see `stylepred_jax/cli/evaluate.py`."""
+from stylepred_jax.cli.evaluate import main
 
 if __name__ == "__main__":
-  run_main(_body)
+  main()

@@ -32,6 +32,7 @@ from stylepred_jax import io_util, metrics
 from stylepred_jax.evaluation import report
 from stylepred_jax.experiment import train_and_evaluate
 from stylepred_jax.models import is_trainable
+from stylepred_jax.plugins import load_imports
 from stylepred_jax.presets import DISPLAY, check_presets, preset_config
 
 
@@ -64,6 +65,7 @@ def released(cfg) -> bool:
 
 def compare(config, workdir: str, methods: list[str], budget_frames: int = 0,
             pairs: list[tuple[str, str]] | None = None, seeds: tuple[int, ...] | None = None) -> dict:
+  load_imports(config)
   check_presets(methods)
   seeds = tuple(seeds) if seeds else (int(config.seed),)
   runs = {name: method_runs(config, workdir, name, budget_frames, seeds) for name in methods}

@@ -93,7 +93,9 @@ def validate(config) -> None:
   _need(config.data.name in known_datasets(), "data.name",
         f"{config.data.name!r} is not a known dataset; expected one of {list(known_datasets())}")
   _need(config.model.name in known_models(), "model.name",
-        f"{config.model.name!r} is not a known model; expected one of {list(known_models())}")
+        f"{config.model.name!r} is not a known model; expected one of {list(known_models())}. To "
+        f"add one, register it with @register_model in a module and pass "
+        f"--config.imports=\"('your_module',)\" (docs/extending.md)")
   _need(config.eval.protocol in known_protocols(), "eval.protocol",
         f"{config.eval.protocol!r} is not a known protocol; expected one of {list(known_protocols())}")
   _need(int(config.model.num_cond) >= 2, "model.num_cond",

@@ -24,6 +24,7 @@ from absl import logging
 from stylepred_jax import io_util, parallel, workdir as wd
 from stylepred_jax.checkpoint import Checkpointer
 from stylepred_jax.config_check import validate
+from stylepred_jax.plugins import load_imports
 from stylepred_jax.data import build_dataset
 from stylepred_jax.data.pipeline import (MartinezSampler, MotionDataset, Normalizer, WindowSampler,
                                          with_label_one_hot)
@@ -72,6 +73,7 @@ def setup(config, workdir: str | None = None) -> Experiment:
   With a `workdir` that holds a checkpoint, the normaliser is the one stored
   in it (never refitted), and it must describe the same columns as the data.
   """
+  load_imports(config)
   validate(config)
   dataset = build_dataset(config.data)
   check_layout_matches(config.data.layout, dataset.layout, config.data.name)

@@ -13,6 +13,7 @@ from ml_collections import config_dict
 def get_base_config() -> ml_collections.ConfigDict:
   c = ml_collections.ConfigDict()
   c.seed = 0
+  c.imports = ()                  # user modules to import first (they register models, datasets, protocols)
   c.allow_config_change = False   # True: a rerun may change train.* keys (not model/data) vs config.json
 
   c.data = ml_collections.ConfigDict()

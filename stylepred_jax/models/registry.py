@@ -47,7 +47,9 @@ def known_models() -> tuple[str, ...]:
 def model_spec(name: str) -> ModelSpec:
   _load_builtin()
   if name not in _MODELS:
-    raise ValueError(f"config.model.name={name!r}: unknown model; expected one of {sorted(_MODELS)}")
+    raise ValueError(f"config.model.name={name!r}: unknown model; expected one of {sorted(_MODELS)}. "
+                     f"To add one, register it with @register_model in a module and pass "
+                     f"--config.imports=\"('your_module',)\" (docs/extending.md)")
   return _MODELS[name]
 
 

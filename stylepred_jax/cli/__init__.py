@@ -1,0 +1,1 @@
+"""The command-line tools (`stylepred-train`, ...; `python -m experiments.<name>` from a clone)."""

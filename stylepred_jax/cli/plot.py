@@ -1,0 +1,119 @@
+"""Figures of predicted motion (paper Fig. 3) for one test window and up to 3 trained models.
+
+  stylepred-plot --config=configs/stylized_walk.py:cpu --config.data.root=DATA \
+      --workdir=DIR [--others=DIR2,DIR3] [--label=angry] [--index=0] [--set=labelled256]
+
+Writes, under DIR/plots (or --out), for window `index` of label `label` in the
+protocol's set `set` (default: its first set):
+  {stem}.png   skeletons at 80/160/320/400/560/1000 ms, one row per model;
+  {stem}.gif   the last `gif_past` past frames, then the predictions;
+  {stem}.json  the plotted joint positions (dataset units) and bones, to re-plot.
+Works for every dataset with a kinematic tree (synthetic, Human3.6M, BVH).
+"""
+import json
+import os
+
+import numpy as np
+from absl import flags, logging
+
+from stylepred_jax.cli._common import FLAGS, define_config, run_main
+from stylepred_jax import io_util, metrics, plotting
+from stylepred_jax.data.pipeline import append_one_hot
+from stylepred_jax.errors import ConfigError
+from stylepred_jax.evaluation import get_protocol
+from stylepred_jax.experiment import setup
+from stylepred_jax.predictor import load
+
+_CONFIG = define_config()
+_OTHERS = flags.DEFINE_list("others", [], "Up to two more workdirs, drawn below the first.")
+_NAMES = flags.DEFINE_list("names", [], "Display names (default: the workdirs' folder names).")
+_SET = flags.DEFINE_string("set", None, "Window set of the protocol (default: its first).")
+_LABEL = flags.DEFINE_string("label", None, "Style or action (default: the first label).")
+_INDEX = flags.DEFINE_integer("index", 0, "Which window of that label.")
+_GIF_PAST = flags.DEFINE_integer("gif_past", 10, "Past frames shown before the GIF's future.")
+_OUT = flags.DEFINE_string("out", None, "Output folder (default WORKDIR/plots).")
+
+
+def _window(exp, config):
+  sets = get_protocol(config.eval.protocol)(exp.dataset, config, "test")
+  names = [s.name for s in sets]
+  ws = sets[0] if _SET.value is None else next((s for s in sets if s.name == _SET.value), None)
+  if ws is None:
+    raise ConfigError(f"--set={_SET.value!r}: the protocol {config.eval.protocol!r} has sets {names}")
+  label = _LABEL.value or ws.label_names[int(ws.labels[0])]
+  if label not in ws.label_names:
+    raise ConfigError(f"--label={label!r}: expected one of {list(ws.label_names)}")
+  idx = np.flatnonzero(ws.labels == ws.label_names.index(label))
+  if not 0 <= _INDEX.value < len(idx):
+    raise ConfigError(f"--index={_INDEX.value}: set {ws.name} has {len(idx)} windows of {label!r}")
+  return ws, label, int(idx[_INDEX.value])
+
+
+def _data_keys(config) -> dict:
+  """The data config as JSON values (tuples and lists alike), without the keys that change
+  what a model sees but not the windows (the label one-hot, root velocity hidden from RNNs)."""
+  d = json.loads(json.dumps(config.data.to_dict()))
+  for k in ("label_one_hot", "root_velocity"):
+    d.pop(k, None)
+  return d
+
+
+def _body():
+  config = _CONFIG.value
+  dirs = [FLAGS.workdir] + list(_OTHERS.value)
+  if len(dirs) > 3:
+    raise ConfigError(f"--others: at most 2 more workdirs (3 models side by side), got {len(dirs) - 1}")
+  names = list(_NAMES.value) or [os.path.basename(os.path.normpath(d)) for d in dirs]
+  if len(names) != len(dirs):
+    raise ConfigError(f"--names: {len(names)} names for {len(dirs)} workdirs")
+  exp = setup(config, FLAGS.workdir)
+  ds = exp.dataset
+  if ds.to_motion is None:
+    raise ConfigError(f"config.data.name={config.data.name!r}: the dataset has no kinematic tree")
+  ws, label, i = _window(exp, config)
+  window = ws.windows[i:i + 1]
+  base = window[..., :ds.layout.dim - (len(ds.label_names) if ds.label_one_hot else 0)]
+  data_keys = _data_keys(config)
+  preds = {}
+  for name, d in zip(names, dirs):
+    p = load(d)
+    other = _data_keys(p.config)
+    if other != data_keys:
+      bad = sorted(k for k in set(other) | set(data_keys) if other.get(k) != data_keys.get(k))
+      raise ConfigError(f"{d}: trained on other data (config.data.{', '.join(bad)} differ), "
+                        f"so its windows are not this window")
+    x = append_one_hot(base, int(ws.labels[i]), len(ws.label_names)) \
+        if p.config.data.label_one_hot else base
+    preds[name] = p.predict(x[:, :ws.past], ws.horizon)[0, :, :base.shape[-1]]
+  root = ds.layout.joint_names[0]
+  past_pts, bones = plotting.skeleton_points(ds.to_motion, base[0, :ws.past], root)
+  gt_pts, _ = plotting.skeleton_points(ds.to_motion, base[0, ws.past:], root)
+  pred_pts = {k: plotting.skeleton_points(ds.to_motion, v, root)[0] for k, v in preds.items()}
+  hms = [h for h in metrics.HORIZONS_MS if h * ws.fps / 1000.0 <= ws.horizon + 1e-9]
+  frames = list(metrics.horizon_frames(ws.fps, hms))
+  out = _OUT.value or os.path.join(FLAGS.workdir, "plots")
+  os.makedirs(out, exist_ok=True)
+  stem = os.path.join(out, f"{ws.name}_{label}_{_INDEX.value:03d}")
+  title = f"{config.data.name} {ws.name}, {label} #{_INDEX.value}"
+  plotting.pose_strip(stem + ".png", gt_pts, pred_pts, bones, frames, [f"{h} ms" for h in hms], title)
+  k = min(max(_GIF_PAST.value, 1), ws.past)
+  plotting.animation_gif(stem + ".gif", past_pts[-k:], gt_pts, pred_pts, bones, ws.fps, title)
+  err = {n: np.asarray(metrics.euler_error(v[None], base[:, ws.past:], ds.layout, ws.wrap_euler)
+                       )[0, frames].tolist() for n, v in preds.items()}
+  io_util.atomic_write_json(stem + ".json", {
+      "dataset": config.data.name, "set": ws.name, "label": label, "index": _INDEX.value,
+      "fps": ws.fps, "horizons_ms": hms, "horizon_frames": frames, "workdirs": dict(zip(names, dirs)),
+      "units": "dataset units (synthetic m, Human3.6M mm, BVH as the file), y up",
+      "bones": [list(b) for b in bones], "euler_error_rad": err,
+      "past": np.round(past_pts, 4).tolist(), "ground_truth": np.round(gt_pts, 4).tolist(),
+      "predictions": {n: np.round(v, 4).tolist() for n, v in pred_pts.items()}})
+  logging.info("wrote %s.{png,gif,json}", stem)
+  print(f"wrote {stem}.png, .gif, .json; Euler error (rad) at {hms} ms: {err}")
+
+
+def main() -> None:
+  run_main(_body)
+
+
+if __name__ == "__main__":
+  main()
