@@ -15,3 +15,11 @@ class DataFileError(StylePredError, ValueError):
 
 class NonFiniteError(StylePredError, FloatingPointError):
   """Training produced a non-finite loss or gradient."""
+
+
+class Interrupted(StylePredError):
+  """Training stopped on SIGINT / SIGTERM after saving; `exit_code` is 130 or 143."""
+
+  def __init__(self, message: str, exit_code: int):
+    super().__init__(message)
+    self.exit_code = exit_code

@@ -28,7 +28,7 @@ from stylepred_jax.plugins import load_imports
 from stylepred_jax.data import build_dataset
 from stylepred_jax.data.pipeline import (MartinezSampler, MotionDataset, Normalizer, WindowSampler,
                                          with_label_one_hot)
-from stylepred_jax.errors import ConfigError, DataFileError, NonFiniteError
+from stylepred_jax.errors import ConfigError, DataFileError, Interrupted, NonFiniteError
 from stylepred_jax.evaluation import evaluate_sets, get_protocol, method_errors
 from stylepred_jax.evaluation.common import position_errors
 from stylepred_jax.evaluation import report
@@ -311,6 +311,7 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
   meta_static = describe(exp)
   t0, t1, s0, skipped = time.time(), None, start, 0
   batches = sampler.iterate(start)
+  signals = _StopOnSignal()
   try:
     for step in range(start, end):
       batch = parallel.put_batch(parallel.process_slice(next(batches)), mesh)
@@ -360,7 +361,19 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
                                                   "steps_per_pass": sampler.steps_per_pass}})
       if on_step is not None:
         on_step(done)
+      if signals.received:
+        break
+    if signals.received:
+      saved = ckpt.latest_step()
+      if saved != int(state.step) and _finite_tree(state.params):
+        saved = int(state.step)
+        ckpt.save(saved, state, run_rng, {**meta_static,
+                                          "data": {"next_step": saved, "seed": int(c.seed),
+                                                   "steps_per_pass": sampler.steps_per_pass}})
+      raise Interrupted(f"interrupted at step {int(state.step)}; saved step {saved}; run the same "
+                        f"command to resume", 128 + signals.received)
   finally:
+    signals.restore()
     if mlog is not None:
       mlog.close()
     ckpt.close()
@@ -369,6 +382,29 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
     if parallel.is_writer():
       _add_train_time(workdir, time.time() - t0, int(state.step) - s0)
   return state
+
+
+class _StopOnSignal:
+  """SIGINT / SIGTERM set a flag (the loop finishes its step, saves, and stops) instead of
+  raising inside orbax or a jitted call; the previous handlers come back afterwards."""
+
+  def __init__(self):
+    import signal
+    import threading
+    self.received, self._old = 0, {}
+    if threading.current_thread() is threading.main_thread():
+      for sig in (signal.SIGINT, signal.SIGTERM):
+        self._old[sig] = signal.signal(sig, self._handle)
+
+  def _handle(self, signum, frame):
+    del frame
+    self.received = int(signum)
+
+  def restore(self) -> None:
+    import signal
+    for sig, h in self._old.items():
+      signal.signal(sig, h)
+    self._old = {}
 
 
 def _add_train_time(workdir: str, seconds: float, steps: int) -> None:

@@ -169,3 +169,31 @@ def test_sigkill_at_random_points_then_resume_is_bit_identical(tmp_path):
   chex.assert_trees_all_close(_params(w), _params(ref), rtol=0, atol=0)
   steps = [json.loads(l)["step"] for l in open(w / "metrics.jsonl")]
   assert steps == list(range(1, n + 1))
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupt_saves_and_exits_in_one_line(tmp_path, sig, code):
+  """Ctrl-C / SIGTERM: the step finishes, a checkpoint of it is written, one line, no
+  traceback, no orbax temporary directory; the same command then finishes the run."""
+  n = 400
+  w = tmp_path / "w"
+  extra = [f"--config.train.num_steps={n}", "--config.train.checkpoint_every=1000",
+           "--config.train.log_every=1"]
+  p = subprocess.Popen(_train_cmd(w, *extra), cwd=ROOT, stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True)
+  log = w / "metrics.jsonl"
+  deadline = time.time() + 240
+  while time.time() < deadline and not (log.exists() and len(log.read_text().splitlines()) >= 3):
+    time.sleep(0.2)
+  p.send_signal(sig)
+  out, err = p.communicate(timeout=240)
+  assert p.returncode == code, err[-2000:]
+  lines = [l for l in err.splitlines() if l.startswith("interrupted at step")]
+  assert len(lines) == 1 and "run the same command to resume" in lines[0], err[-2000:]
+  assert "Traceback" not in err and "KeyboardInterrupt" not in err
+  step = int(lines[0].split()[3].rstrip(";"))
+  assert f"saved step {step};" in lines[0] and 3 <= step < n
+  assert sorted(x.name for x in (w / "checkpoints").iterdir() if "tmp" in x.name) == []
+  assert (w / "checkpoints" / str(step)).is_dir()
+  r = _run(_train_cmd(w, *extra))
+  assert r.returncode == 0 and f"resumed from" in r.stderr and f"at step {step}" in r.stderr

@@ -7,7 +7,7 @@ import sys
 from absl import app, flags, logging
 from ml_collections import config_flags
 
-from stylepred_jax.errors import StylePredError
+from stylepred_jax.errors import Interrupted, StylePredError
 from stylepred_jax.log_util import setup_logging
 
 FLAGS = flags.FLAGS
@@ -115,6 +115,9 @@ def run_main(body) -> None:
       raise app.UsageError("--workdir is required")
     try:
       body()
+    except Interrupted as e:
+      sys.stderr.write(f"{e}\n")
+      sys.exit(e.exit_code)
     except StylePredError as e:
       logging.error("%s: %s", type(e).__name__, e)
       sys.exit(1)
