@@ -111,6 +111,9 @@ def validate(config) -> None:
   _need(float(config.train.learning_rate) > 0, "train.learning_rate", "must be > 0")
   _need(int(config.train.num_steps) > 0 or int(config.train.num_epochs) > 0, "train.num_steps",
         "set train.num_steps or train.num_epochs > 0")
+  if "on_bad_file" in config.data:
+    _need(config.data.on_bad_file in ("error", "skip"), "data.on_bad_file",
+          f"{config.data.on_bad_file!r}; expected error or skip")
   t = config.train
   _need(not (int(t.num_steps) > 0 and int(t.steps_per_epoch) > 0), "train.steps_per_epoch",
         f"set either train.num_steps ({t.num_steps}: the run's length; an epoch is "

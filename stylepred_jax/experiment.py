@@ -83,6 +83,10 @@ def setup(config, workdir: str | None = None) -> Experiment:
     if config.data.require_all:
       raise DataFileError(msg + " (config.data.require_all=True)")
     logging.warning(msg)
+  for rec in dataset.skipped_files:
+    logging.warning("skipped (config.data.on_bad_file='skip'): %s: %s", rec["file"], rec["reason"])
+  if dataset.skipped_files:
+    logging.warning("%d files of dataset %r were skipped", len(dataset.skipped_files), dataset.name)
   for split in ("train", "test"):
     if not dataset.clips[split]:
       where = config.data.root if "root" in config.data else "(generated)"
@@ -496,6 +500,7 @@ def _evaluate(exp: Experiment, workdir: str, params=None, checkpoint: dict | Non
   res = {"protocol": c.eval.protocol, "dataset": exp.dataset.name, "split": "test",
          "unit": report.UNIT, "methods": list(methods),
          "checkpoint": checkpoint, "missing_files": list(exp.dataset.missing_files),
+         "skipped_files": list(exp.dataset.skipped_files),
          "sets": sets_json, "eval_seconds": time.time() - t}
   if parallel.is_writer():
     paths = report.write_results(res, arrays, workdir)

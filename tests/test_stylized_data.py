@@ -97,3 +97,28 @@ def test_train_evaluate_and_export_bvh(stylized_root, tmp_path):
   rot = lambda f: expmap_to_rotmat(np.asarray(f[:, 6:], np.float64).reshape(len(f), -1, 3))
   np.testing.assert_allclose(rot(frames), rot(wins[0]), atol=1e-4)
   np.testing.assert_allclose(frames[:, :3], wins[0][:, :3], atol=1e-3)      # root position (cm)
+
+
+def test_bad_file_stops_or_is_skipped_and_listed(stylized_root, tmp_path):
+  """`data.on_bad_file`: "error" names the file; "skip" leaves it out, logs it and lists it."""
+  import shutil
+  from stylepred_jax import experiment as trainer
+  from stylepred_jax.configs import stylized_walk
+  from stylepred_jax.errors import StylePredError
+  src = sorted((stylized_root / "bandai2-walk" / "data").glob("*.bvh"))
+  d = tmp_path / "data"
+  d.mkdir()
+  for p in src:
+    shutil.copy(p, d / p.name)
+  bad = d / src[3].name
+  text = bad.read_text().splitlines()
+  bad.write_text("\n".join(text[:-5] + ["1.0 2.0 not_a_number"]) + "\n")
+  c = stylized_walk.get_config("smoke")
+  c.data.root = str(d)
+  with pytest.raises(StylePredError, match=bad.name):
+    trainer.setup(c)
+  c.data.on_bad_file = "skip"
+  ds = trainer.setup(c).dataset
+  assert [r["file"] for r in ds.skipped_files] == [str(bad)] and ds.skipped_files[0]["reason"]
+  n = sum(len(v) for v in ds.clips.values())
+  assert n == len(src) - 1

@@ -22,6 +22,7 @@ def get_base_config() -> ml_collections.ConfigDict:
   c.data.label_one_hot = False    # append the raw 0/1 action/style one-hot to every frame (Martinez "sup.")
   c.data.root_velocity = True     # False: the model does not see the root-velocity columns (RNN baselines)
   c.data.require_all = False      # True: a missing expected file is an error, not a warning
+  c.data.on_bad_file = "error"    # error | skip: a malformed file stops the run, or is listed (log, results.json) and left out
   c.data.layout = ml_collections.ConfigDict()
   c.data.layout.dim = config_dict.placeholder(int)         # optional check against the data
   c.data.layout.num_joints = config_dict.placeholder(int)

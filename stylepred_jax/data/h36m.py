@@ -20,7 +20,7 @@ from absl import logging
 from stylepred_jax.data.registry import register
 from stylepred_jax.data.textparse import MAX_ABS_VALUE, is_number, parse_floats
 from stylepred_jax.data.pipeline import MotionDataset, root_velocity
-from stylepred_jax.errors import DataFileError
+from stylepred_jax.errors import ConfigError, DataFileError
 from stylepred_jax.layout import FrameLayout
 
 ACTIONS = ("walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning",
@@ -195,7 +195,7 @@ def load_sequences(root, subjects: Iterable[int], actions: Iterable[str],
   for s in subjects:
     for a in actions:
       if a not in ACTIONS:
-        raise ValueError(f"config.data.actions: unknown action {a!r}; expected some of {list(ACTIONS)}")
+        raise ConfigError(f"config.data.actions: unknown action {a!r}; expected some of {list(ACTIONS)}")
       for sub in (1, 2):
         p = file_path(root, s, a, sub)
         if not p.is_file():
@@ -247,7 +247,7 @@ def srnn_test_windows(root, action: str, num: int = 8, subject: int = 5,
 def build(cfg) -> MotionDataset:
   """Action-agnostic Human3.6M: train subjects -> train clips, `val_subjects` -> val, S5 -> test."""
   if not cfg.root:
-    raise ValueError("config.data.root: set it to a Human3.6M exp-map dataset directory "
+    raise ConfigError("config.data.root: set it to a Human3.6M exp-map dataset directory "
                      "(the folder holding S1, S5, ...)")
   actions = tuple(cfg.actions or ACTIONS)
   cache = cfg.cache_dir or ""

@@ -50,6 +50,7 @@ class MotionDataset:
   skeleton: object = None
   to_motion: Callable[[np.ndarray], object] | None = None
   positions: Callable[[np.ndarray], np.ndarray] | None = None
+  skipped_files: list = dataclasses.field(default_factory=list)   # [{"file", "reason"}] (on_bad_file=skip)
   label_one_hot: bool = False
   raw_columns: tuple[int, ...] = ()   # columns the normaliser passes through unscaled (one-hot)
 

@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from stylepred_jax import rotations
+from stylepred_jax.errors import ConfigError, DataFileError
 from stylepred_jax.data import bvh, register
 from stylepred_jax.data.pipeline import MotionDataset, root_velocity, split_by_clip
 from stylepred_jax.layout import FrameLayout, paper_layout
@@ -214,13 +215,13 @@ def list_clips(root: str | os.PathLike, naming: str, content: str | None) -> lis
   try:
     rx = re.compile(pattern)
   except re.error as e:
-    raise ValueError(f"config.data.naming: {naming!r} is neither 'bandai', 'xia' nor a valid "
+    raise ConfigError(f"config.data.naming: {naming!r} is neither 'bandai', 'xia' nor a valid "
                      f"regex ({e})") from None
   if "style" not in rx.groupindex:
-    raise ValueError(f"config.data.naming: the regex {pattern!r} needs a (?P<style>...) group")
+    raise ConfigError(f"config.data.naming: the regex {pattern!r} needs a (?P<style>...) group")
   root = pathlib.Path(root)
   if not root.is_dir():
-    raise FileNotFoundError(f"config.data.root: {root} is not a directory")
+    raise ConfigError(f"config.data.root: {root} is not a directory")
   out = []
   for p in sorted(root.rglob("*.bvh")):
     g = parse_name(p.name, pattern)
@@ -230,7 +231,7 @@ def list_clips(root: str | os.PathLike, naming: str, content: str | None) -> lis
       continue
     out.append((p, g["style"]))
   if not out:
-    raise FileNotFoundError(f"config.data.root: no BVH file under {root} matches naming "
+    raise ConfigError(f"config.data.root: no BVH file under {root} matches naming "
                             f"{naming!r} with content {content!r}")
   return out
 
@@ -239,24 +240,47 @@ def list_clips(root: str | os.PathLike, naming: str, content: str | None) -> lis
 def build(cfg) -> MotionDataset:
   """A directory of stylized BVH clips, labelled by style, split 5:1:1 by clip per style."""
   if not cfg.root:
-    raise ValueError("config.data.root: set it to a directory of BVH files")
+    raise ConfigError("config.data.root: set it to a directory of BVH files")
   clips = list_clips(cfg.root, cfg.naming, cfg.content)
   fps = float(cfg.fps)
-  motions = [bvh.read(p) for p, _ in clips]
+  skip = cfg.get("on_bad_file", "error") == "skip"
+  skipped: list[dict] = []
+
+  def attempt(fn, p):
+    """fn() or, with `data.on_bad_file = "skip"`, None after recording the file and reason."""
+    try:
+      return fn()
+    except (bvh.BVHError, DataFileError) as e:
+      if not skip:
+        raise
+      skipped.append({"file": str(p), "reason": str(e)})
+      return None
+
+  loaded = [(c, attempt(lambda p=c[0]: bvh.read(p), c[0])) for c in clips]
+  clips = [c for c, m in loaded if m is not None]
+  motions = [m for _, m in loaded if m is not None]
+  if not motions:
+    raise DataFileError(f"config.data.root: every BVH file under {cfg.root} was skipped: {skipped[:3]}")
   ref = motions[0]
-  for (p, _), m in zip(clips, motions):
+
+  def same_skeleton(p, m):
     if m.joint_names != ref.joint_names or m.parents != ref.parents:
       raise bvh.BVHError(f"{p}: skeleton differs from {clips[0][0]} (all clips must share one)")
+    return m
+  kept = [(c, attempt(lambda c=c, m=m: same_skeleton(c[0], m), c[0])) for c, m in zip(clips, motions)]
+  clips, motions = [c for c, m in kept if m is not None], [m for _, m in kept if m is not None]
   root = root_joint(ref, str(clips[0][0]))
   anim = sorted(set().union(*(animated_joints(m, root) for m in motions)))
-  frames = [to_frames(m, fps, anim, where=str(p))[0] for (p, _), m in zip(clips, motions)]
+  conv = [(c, attempt(lambda c=c, m=m: to_frames(m, fps, anim, where=str(c[0]))[0], c[0]))
+          for c, m in zip(clips, motions)]
+  clips, frames = [c for c, f in conv if f is not None], [f for _, f in conv if f is not None]
   layout = to_frames(ref, fps, anim)[1]
   styles = tuple(sorted({s for _, s in clips}))
   wanted = tuple(cfg.styles or ())
   if wanted:
     bad = [s for s in wanted if s not in styles]
     if bad:
-      raise ValueError(f"config.data.styles: {bad} not found; the files have {list(styles)}")
+      raise ConfigError(f"config.data.styles: {bad} not found; the files have {list(styles)}")
     styles = wanted
   keep = [i for i, (_, s) in enumerate(clips) if s in styles]
   labels = [styles.index(clips[i][1]) for i in keep]
@@ -266,4 +290,5 @@ def build(cfg) -> MotionDataset:
       clips={k: [frames[keep[i]] for i in v] for k, v in split.items()},
       labels={k: [labels[i] for i in v] for k, v in split.items()},
       names={k: [clips[keep[i]][0].name for i in v] for k, v in split.items()},
-      skeleton=ref, to_motion=functools.partial(from_frames, layout=layout, skeleton=ref, fps=fps))
+      skeleton=ref, to_motion=functools.partial(from_frames, layout=layout, skeleton=ref, fps=fps),
+      skipped_files=skipped)
