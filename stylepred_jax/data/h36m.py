@@ -57,6 +57,11 @@ def parse_text(path: str | os.PathLike) -> np.ndarray:
   if not path.is_file():
     raise H36MFileError(f"{path}: file not found")
   raw = path.read_bytes()
+  # Legitimate variants of the same file (docs/data.md): a UTF-8 byte-order mark, CRLF or CR
+  # line ends, surrounding spaces and blank lines. They parse to the same array; the BVH
+  # reader accepts the same ones.
+  if raw.startswith(b"\xef\xbb\xbf"):
+    raw = raw[3:]
   try:
     text = raw.decode("ascii")
   except UnicodeDecodeError as e:
