@@ -44,6 +44,9 @@ def _main(argv):
       ax.set_yscale("log")
     if ax.get_legend_handles_labels()[0]:
       ax.legend(fontsize=7)
+    elif title.startswith("val"):
+      ax.text(0.5, 0.5, "validation was off in this run\n(train.val_every = 0)", ha="center",
+              va="center", transform=ax.transAxes, fontsize=9, color="gray")
   fig.tight_layout()
   io_util.atomic_savefig(fig, os.path.join(_WORKDIR.value, "curves.png"), dpi=110)
   print(f"wrote {_WORKDIR.value}/curves.png and curves.csv")

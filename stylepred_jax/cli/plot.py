@@ -58,12 +58,20 @@ def _data_keys(config) -> dict:
   return d
 
 
+def _default_names(dirs, predictors) -> list[str]:
+  """The models' names; the workdir's folder beside it only where two share a model."""
+  models = [p.config.model.name for p in predictors]
+  return [m if models.count(m) == 1 else f"{m} ({os.path.basename(os.path.normpath(d))})"
+          for m, d in zip(models, dirs)]
+
+
 def _body():
   config = _CONFIG.value
   dirs = [FLAGS.workdir] + list(_OTHERS.value)
   if len(dirs) > 3:
     raise ConfigError(f"--others: at most 2 more workdirs (3 models side by side), got {len(dirs) - 1}")
-  names = list(_NAMES.value) or [os.path.basename(os.path.normpath(d)) for d in dirs]
+  loaded = [load(d) for d in dirs]
+  names = list(_NAMES.value) or _default_names(dirs, loaded)
   if len(names) != len(dirs):
     raise ConfigError(f"--names: {len(names)} names for {len(dirs)} workdirs")
   exp = setup(config, FLAGS.workdir)
@@ -75,8 +83,7 @@ def _body():
   base = window[..., :ds.layout.dim - (len(ds.label_names) if ds.label_one_hot else 0)]
   data_keys = _data_keys(config)
   preds = {}
-  for name, d in zip(names, dirs):
-    p = load(d)
+  for name, d, p in zip(names, dirs, loaded):
     other = _data_keys(p.config)
     if other != data_keys:
       bad = sorted(k for k in set(other) | set(data_keys) if other.get(k) != data_keys.get(k))

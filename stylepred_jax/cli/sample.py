@@ -108,8 +108,24 @@ def _body():
     plt.close(fig)
   except ImportError:
     logging.warning("matplotlib not installed: no fan.png")
-  logging.info("wrote %s: %s", out, res)
-  print(res)
+  logging.info("wrote %s/samples.{json,npz}, fan.csv", out)
+  print(_table(res))
+
+
+def _table(res: dict) -> str:
+  """The summary as one markdown table (radians; best-of-S, mean-of-S, deterministic)."""
+  hms = res["horizons_ms"]
+  cell = lambda s, i: (f"{s['mean'][i]:.3f}" + (f" [{s['ci95'][i][0]:.3f}, {s['ci95'][i][1]:.3f}]"
+                                                  if s["ci95"][i][0] is not None else ""))
+  lines = [f"{res['num_samples']} samples of {res['windows']} windows ({res['n_clusters']} clips); "
+           f"Euler-angle error ({res['unit']}), mean [95% interval]", "",
+           "| prediction | " + " | ".join(f"{h} ms" for h in hms) + " |", "|---" * (len(hms) + 1) + "|"]
+  for key, name in (("best_of_s", "best of S"), ("mean_of_s", "mean of S"),
+                    ("deterministic", "deterministic (mixture mean)")):
+    lines.append(f"| {name} | " + " | ".join(cell(res[key], i) for i in range(len(hms))) + " |")
+  lines += ["", f"diversity (APD, rad): {res['apd_diversity_rad']:.3f}; NPSS: samples "
+            f"{res['npss_samples']:.3f}, deterministic {res['npss_deterministic']:.3f}"]
+  return "\n".join(lines)
 
 
 def main() -> None:
