@@ -56,6 +56,23 @@ def fit_normalizer(config, dataset: MotionDataset) -> Normalizer:
                         raw=dataset.raw_columns)
 
 
+def enable_compile_cache(config) -> str | None:
+  """Turn on JAX's persistent compilation cache (`config.compile_cache_dir`; docs/performance.md).
+
+  The same train step, rollout and evaluation functions compile once per machine and
+  shape, not once per seed, method and resume. Returns the folder (None when off).
+  """
+  d = config.get("compile_cache_dir", "")
+  if d == "none":
+    return None
+  d = d or os.path.join(os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")),
+                        "stylepred_jax", "jax_cache")
+  os.makedirs(d, exist_ok=True)
+  jax.config.update("jax_compilation_cache_dir", d)
+  jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+  return d
+
+
 def checkpoint_meta(workdir: str | None) -> dict | None:
   """Metadata of the latest checkpoint in `workdir`, or None."""
   if not workdir or not os.path.isdir(os.path.join(workdir, "checkpoints")):
@@ -75,6 +92,7 @@ def setup(config, workdir: str | None = None) -> Experiment:
   """
   load_imports(config)
   validate(config)
+  enable_compile_cache(config)
   dataset = build_dataset(config.data)
   check_layout_matches(config.data.layout, dataset.layout, config.data.name)
   if dataset.missing_files:
@@ -324,6 +342,7 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
       if t1 is None:
         jax.block_until_ready(m["loss"])
         t1 = time.time()
+        logging.info("first step done in %.1fs (compilation included)", t1 - t0)
       loss = float(m["loss"])                                   # syncs: one scalar per step
       if c.train.on_nonfinite == "skip":
         skipped += int(m["skipped"])
