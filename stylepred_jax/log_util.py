@@ -12,6 +12,14 @@ class _DropLibraryInfo(std_logging.Filter):
     return not (noisy and record.levelno < std_logging.WARNING)
 
 
+_FILTER = _DropLibraryInfo()
+
+
 def setup_logging() -> None:
+  """INFO for this project; orbax / etils below WARNING and the libtpu notice dropped, both in
+  the absl mains and in library use (where absl's records reach Python's root logger)."""
   logging.set_verbosity(logging.INFO)
-  logging.get_absl_handler().addFilter(_DropLibraryInfo())
+  logging.get_absl_handler().addFilter(_FILTER)
+  absl_logger = std_logging.getLogger("absl")
+  if _FILTER not in absl_logger.filters:
+    absl_logger.addFilter(_FILTER)

@@ -22,6 +22,7 @@ from stylepred_jax.checkpoint import Checkpointer
 from stylepred_jax.data.pipeline import Normalizer
 from stylepred_jax.layout import FrameLayout
 from stylepred_jax.models import build_model
+from stylepred_jax.plugins import load_imports
 from stylepred_jax.rollout import make_predict_fn
 from stylepred_jax.train_step import RunLength, create_train_state, make_optimizer
 
@@ -73,6 +74,7 @@ def load(workdir: str, which: str = "selected") -> Predictor:
     raise ValueError(f"{ck.directory}: checkpoint metadata has no normaliser (written by an "
                      f"older version); retrain, or evaluate with the dataset")
   config = ml_collections.ConfigDict(meta["config"])
+  load_imports(config)                       # a user model registered by a module of the run
   if which == "selected" and config.train.select == "val":
     ck.close()
     ck = Checkpointer(workdir, 1, "checkpoints_best")

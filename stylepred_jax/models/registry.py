@@ -11,6 +11,7 @@ from typing import Callable
 
 import flax.linen as nn
 
+from stylepred_jax.errors import ConfigError
 from stylepred_jax.layout import FrameLayout
 
 
@@ -47,7 +48,7 @@ def known_models() -> tuple[str, ...]:
 def model_spec(name: str) -> ModelSpec:
   _load_builtin()
   if name not in _MODELS:
-    raise ValueError(f"config.model.name={name!r}: unknown model; expected one of {sorted(_MODELS)}. "
+    raise ConfigError(f"config.model.name={name!r}: unknown model; expected one of {sorted(_MODELS)}. "
                      f"To add one, register it with @register_model in a module and pass "
                      f"--config.imports=\"('your_module',)\" (docs/extending.md)")
   return _MODELS[name]
