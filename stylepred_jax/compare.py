@@ -29,6 +29,7 @@ import numpy as np
 from absl import logging
 
 from stylepred_jax import io_util, metrics
+from stylepred_jax.errors import DataFileError
 from stylepred_jax.evaluation import report
 from stylepred_jax.experiment import train_and_evaluate
 from stylepred_jax.models import is_trainable
@@ -77,6 +78,36 @@ def compare(config, workdir: str, methods: list[str], budget_frames: int = 0,
     t = time.time()
     results[(name, k)] = (train_and_evaluate(cfg, sub), time.time() - t)
   return summarize_runs(config, workdir, methods, runs, results, budget_frames, pairs)
+
+
+def summarize_existing(config, workdir: str, methods: list[str], budget_frames: int = 0,
+                       pairs: list[tuple[str, str]] | None = None,
+                       seeds: tuple[int, ...] | None = None) -> dict:
+  """compare.{json,md,csv} from the runs already scored (`eval/results.json`), training nothing.
+
+  A run without results (a seed still training, or never started) is left out and
+  listed in `missing_runs` (and logged); a method with no scored run at all is an error.
+  """
+  load_imports(config)
+  check_presets(methods)
+  seeds = tuple(seeds) if seeds else (int(config.seed),)
+  runs, results, missing = {}, {}, []
+  for name in methods:
+    runs[name] = []
+    for k, cfg, sub in method_runs(config, workdir, name, budget_frames, seeds):
+      path = os.path.join(sub, "eval", "results.json")
+      if not os.path.exists(path):
+        missing.append({"method": name, "seed": k, "workdir": sub})
+        logging.warning("%s seed %d: no %s; left out of the summary", name, k, path)
+        continue
+      runs[name].append((k, cfg, sub))
+      results[(name, k)] = (io_util.read_json(path), 0.0)
+    if not runs[name]:
+      raise DataFileError(f"{name}: no scored run under {os.path.join(workdir, name)}")
+  out = summarize_runs(config, workdir, methods, runs, results, budget_frames, pairs)
+  out["missing_runs"] = missing
+  io_util.atomic_write_json(os.path.join(workdir, "compare.json"), out)
+  return out
 
 
 def _run_budget(cfg, sub: str, res: dict, wall: float) -> dict:

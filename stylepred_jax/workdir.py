@@ -137,6 +137,13 @@ def config_diff(old: Mapping, new: Mapping) -> list[tuple[str, Any, Any]]:
           if a.get(k, "<absent>") != b.get(k, "<absent>")]
 
 
+def _base_defaults() -> dict[str, Any]:
+  """Flattened defaults of `configs/base.py`: a key added by a later version, absent from an
+  older workdir's record and still at its default, is no change."""
+  from stylepred_jax.configs.base import get_base_config
+  return flatten(config_dict(get_base_config()))
+
+
 def check_config(config, workdir: str, writing: bool) -> dict:
   """Compare `config` with WORKDIR/config.json; write it on the first run (when `writing`).
 
@@ -153,8 +160,10 @@ def check_config(config, workdir: str, writing: bool) -> dict:
     old = io_util.read_json(path)
   except (OSError, ValueError) as e:
     raise ConfigError(f"{path}: unreadable workdir record ({e})") from None
+  defaults = _base_defaults()
   diff = [d for d in config_diff(old, new)
-          if d[0] not in FREE_KEYS and not d[0].startswith(FREE_PREFIXES)]
+          if d[0] not in FREE_KEYS and not d[0].startswith(FREE_PREFIXES)
+          and not (d[1] == "<absent>" and d[0] in defaults and defaults[d[0]] == d[2])]
   allow = bool(config.allow_config_change)
   bad = [d for d in diff if d[0].startswith(NEVER_PREFIXES) or not allow]
   if bad:
