@@ -55,3 +55,14 @@ def test_workdir_that_cannot_be_created_is_one_line(tmp_path):
   (tmp_path / "file").write_text("x")
   with pytest.raises(ConfigError, match=r"--workdir=.*file/sub is not writable"):
     wd.ensure_workdir(str(tmp_path / "file" / "sub"))
+
+
+def test_key_added_later_at_its_default_is_no_change(tmp_path, smoke):
+  wd.check_config(smoke, str(tmp_path), writing=True)
+  rec = json.loads((tmp_path / "config.json").read_text())
+  del rec["data"]["on_bad_file"]                          # a workdir from before the key existed
+  (tmp_path / "config.json").write_text(json.dumps(rec))
+  wd.check_config(smoke, str(tmp_path), writing=False)     # default value: accepted
+  smoke.data.on_bad_file = "skip"
+  with pytest.raises(ConfigError, match=r"config\.data\.on_bad_file"):
+    wd.check_config(smoke, str(tmp_path), writing=False)
