@@ -334,6 +334,7 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
   t0, t1, s0, skipped = time.time(), None, start, 0
   batches = sampler.iterate(start)
   signals = _StopOnSignal()
+  watch = _FiniteWatch(skip=c.train.on_nonfinite == "skip")
   try:
     for step in range(start, end):
       batch = parallel.put_batch(parallel.process_slice(next(batches)), mesh)
@@ -343,18 +344,15 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
         jax.block_until_ready(m["loss"])
         t1 = time.time()
         logging.info("first step done in %.1fs (compilation included)", t1 - t0)
-      loss = float(m["loss"])                                   # syncs: one scalar per step
-      if c.train.on_nonfinite == "skip":
-        skipped += int(m["skipped"])
-      elif not (np.isfinite(loss) and np.isfinite(float(m["grad_norm"]))):
-        terms = {k: float(v) for k, v in jax.device_get(m).items() if k.startswith("l_")}
-        raise NonFiniteError(
-            f"non-finite training at step {done} (loss {loss}, |g| {float(m['grad_norm'])}, "
-            f"terms {terms}); nothing of this state was saved, the last good checkpoint "
-            f"is step {ckpt.latest_step()} in {ckpt.directory}. Lower train.learning_rate, set "
-            f"train.grad_clip, or train.on_nonfinite='skip'")
+      watch.update(done, m)                   # device-side: no host sync per step
+      due_log = done % log_every == 0 or done == end
+      due_val = validator is not None and (done % int(c.train.val_every) == 0 or done == end)
+      due_save = done % ckpt_every == 0 or done == end
+      if due_log or due_val or due_save or signals.received:
+        watch.check(ckpt)                     # one sync: stops naming the first bad step
+        skipped = watch.skipped()
       rec = None
-      if done % log_every == 0 or done == end:
+      if due_log:
         mh = jax.device_get(m)
         # Steps/s and ETA from the end of the first (compiling) step on, when there is one.
         rate = ((done - s0 - 1) / max(time.time() - t1, 1e-9) if t1 is not None and done > s0 + 1
@@ -366,7 +364,7 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
                      done, run.num_steps, rec["loss"], terms, rec["grad_norm"], rec["p_teacher"],
                      rec["learning_rate"], rate, _fmt_time((run.num_steps - done) / max(rate, 1e-9)),
                      f"  skipped {skipped}" if skipped else "")
-      if validator is not None and (done % int(c.train.val_every) == 0 or done == end):
+      if due_val:
         val = validator(state.params)
         rec = dict(rec or {"step": done}, val_error=val)
         logging.info("step %d: val error %.4f (best %.4f)", done, val, min(val, best_val))
@@ -376,7 +374,7 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
                                            "data": {"next_step": done, "seed": int(c.seed)}})
       if rec is not None and mlog is not None:
         mlog.write(rec)
-      if done % ckpt_every == 0 or done == end:
+      if due_save:
         if not _finite_tree(state.params):
           raise NonFiniteError(f"step {done}: parameters are not finite; not saved")
         ckpt.save(done, state, run_rng, {**meta_static,
@@ -405,6 +403,50 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
     if parallel.is_writer():
       _add_train_time(workdir, time.time() - t0, int(state.step) - s0)
   return state
+
+
+class _FiniteWatch:
+  """The non-finite policy without a host sync per step (docs/training.md "Non-finite").
+
+  Each step's loss and gradient norm update, on the device, the first step at which
+  either was non-finite (and, with `on_nonfinite="skip"`, the count of skipped
+  updates, which the step itself already dropped). `check` reads them: it runs
+  before every log line, validation and save, so a non-finite run stops naming the
+  first bad step before anything of it is written.
+  """
+
+  def __init__(self, skip: bool):
+    self.skip = skip
+    self.first_bad = jnp.zeros((), jnp.int32)
+    self.bad_loss = jnp.zeros((), jnp.float32)
+    self.bad_gnorm = jnp.zeros((), jnp.float32)
+    self.num_skipped = jnp.zeros((), jnp.int32)
+
+  @staticmethod
+  @jax.jit
+  def _update(first_bad, bad_loss, bad_gnorm, num_skipped, done, loss, gnorm, skipped):
+    new = (first_bad == 0) & ~(jnp.isfinite(loss) & jnp.isfinite(gnorm))
+    return (jnp.where(new, done, first_bad), jnp.where(new, loss, bad_loss),
+            jnp.where(new, gnorm, bad_gnorm), num_skipped + skipped)
+
+  def update(self, done: int, m: dict) -> None:
+    skipped = m["skipped"] if "skipped" in m else jnp.zeros((), jnp.int32)
+    self.first_bad, self.bad_loss, self.bad_gnorm, self.num_skipped = self._update(
+        self.first_bad, self.bad_loss, self.bad_gnorm, self.num_skipped,
+        jnp.asarray(done, jnp.int32), m["loss"].astype(jnp.float32),
+        m["grad_norm"].astype(jnp.float32), jnp.asarray(skipped, jnp.int32))
+
+  def skipped(self) -> int:
+    return int(self.num_skipped)
+
+  def check(self, ckpt) -> None:
+    bad = int(self.first_bad)
+    if bad and not self.skip:
+      raise NonFiniteError(
+          f"non-finite training at step {bad} (loss {float(self.bad_loss)}, |g| "
+          f"{float(self.bad_gnorm)}); nothing of this state was saved, the last good checkpoint "
+          f"is step {ckpt.latest_step()} in {ckpt.directory}. Lower train.learning_rate, set "
+          f"train.grad_clip, or train.on_nonfinite='skip'")
 
 
 class _StopOnSignal:
