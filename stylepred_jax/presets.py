@@ -29,6 +29,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "stylepred": {},
     "stylepred_wo_se": {"model.style_encoder": False},
     "stylepred_fc_gauss": {"model.encoder": "fc", "model.latent": "gaussian"},
+    # Recipe ablation (docs/training.md): no gradient through the fed-back predictions.
+    "stylepred_no_feedback_grad": {"train.backprop_through_feedback": False},
     **{f"stylepred_n{n}": {"model.num_cond": n} for n in range(2, 7)},
     "seq2seq_sup": {**_RNN, "model.name": "seq2seq", "data.label_one_hot": True,
                     "train.learning_rate": 0.005},
@@ -53,7 +55,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 # Names as the papers' tables print them.
 DISPLAY = {"stylepred": "Zhong et al. (stylepred)", "stylepred_wo_se": "w/o SE",
-           "stylepred_fc_gauss": "FC + Gaussian", "seq2seq_sup": "Seq2seq (residual sup., label one-hot: privileged)",
+           "stylepred_fc_gauss": "FC + Gaussian",
+           "stylepred_no_feedback_grad": "stylepred, no gradient through feedback", "seq2seq_sup": "Seq2seq (residual sup., label one-hot: privileged)",
            "seq2seq_unsup": "Seq2seq (residual unsup.)", "tprnn": "TP-RNN",
            "seq2seq_sup_adam": "Seq2seq (residual sup., Adam; label one-hot: privileged)",
            "seq2seq_unsup_adam": "Seq2seq (residual unsup., Adam)", "tprnn_adam": "TP-RNN (Adam)",
