@@ -72,7 +72,7 @@ def test_stylized_dataset_split_by_clip(stylized_root, tmp_path):
 def test_train_evaluate_and_export_bvh(stylized_root, tmp_path):
   """Smoke run on the real set: results written per style; exported ground truth re-reads to the same frames."""
   from stylepred_jax.configs import stylized_walk
-  from stylepred_jax.data.export import export
+  from stylepred_jax.export import export
   from stylepred_jax import experiment as trainer
   from stylepred_jax.data.pipeline import sample_windows
   c = stylized_walk.get_config("smoke")

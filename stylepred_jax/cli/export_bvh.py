@@ -14,7 +14,7 @@ import os
 from absl import flags, logging
 
 from stylepred_jax.cli._common import FLAGS, define_config, run_main
-from stylepred_jax.data.export import export
+from stylepred_jax.export import export
 
 _CONFIG = define_config()
 _OUT = flags.DEFINE_string("out", None, "Output folder (default WORKDIR/export).")

@@ -1,7 +1,7 @@
 """Dataset registry: `config.data.name` -> a builder `fn(config.data) -> MotionDataset`.
 
 A new dataset is one module with a `@register("name")` builder, plus one line
-in `_load_builtin` (docs/extending.md).
+in `stylepred_jax/data/__init__.py` (docs/extending.md).
 """
 from __future__ import annotations
 
@@ -19,18 +19,12 @@ def register(name: str):
   return deco
 
 
-def _load_builtin():
-  from stylepred_jax.data import h36m, stylized, synthetic  # noqa: F401
-
-
 def known_datasets() -> tuple[str, ...]:
-  _load_builtin()
   return tuple(sorted(_BUILDERS))
 
 
 def build_dataset(data_config) -> MotionDataset:
   """`config.data` -> MotionDataset; unknown `config.data.name` is an error."""
-  _load_builtin()
   name = data_config.name
   if name not in _BUILDERS:
     raise ValueError(f"config.data.name={name!r} is not a known dataset; "

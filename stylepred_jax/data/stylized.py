@@ -22,7 +22,8 @@ import numpy as np
 
 from stylepred_jax import rotations
 from stylepred_jax.errors import ConfigError, DataFileError
-from stylepred_jax.data import bvh, register
+from stylepred_jax.data import bvh
+from stylepred_jax.data.registry import register
 from stylepred_jax.data.pipeline import MotionDataset, root_velocity, split_by_clip
 from stylepred_jax.layout import FrameLayout, paper_layout
 

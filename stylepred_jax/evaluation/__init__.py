@@ -17,30 +17,7 @@ from __future__ import annotations
 from typing import Callable
 
 from stylepred_jax.evaluation.common import WindowSet, evaluate_sets, method_errors, predict_in_chunks  # noqa: F401
+from stylepred_jax.evaluation.registry import get_protocol, known_protocols, register_protocol  # noqa: F401
 
-_PROTOCOLS: dict[str, Callable] = {}
-
-
-def register_protocol(name: str):
-  """Decorator: `fn(dataset, config, split) -> list[WindowSet]` under `name`."""
-  def deco(fn):
-    _PROTOCOLS[name] = fn
-    return fn
-  return deco
-
-
-def _load_builtin():
-  from stylepred_jax.evaluation import labelled, mpjpe, srnn  # noqa: F401
-
-
-def known_protocols() -> tuple[str, ...]:
-  _load_builtin()
-  return tuple(sorted(_PROTOCOLS))
-
-
-def get_protocol(name: str) -> Callable:
-  _load_builtin()
-  if name not in _PROTOCOLS:
-    raise ValueError(f"config.eval.protocol={name!r}: unknown protocol; expected one of "
-                     f"{sorted(_PROTOCOLS)}")
-  return _PROTOCOLS[name]
+# The built-in protocols register themselves on import (after the registry exists).
+from stylepred_jax.evaluation import labelled, mpjpe, srnn  # noqa: F401,E402

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from stylepred_jax.data.pipeline import MotionDataset, sample_windows
-from stylepred_jax.evaluation import register_protocol
+from stylepred_jax.evaluation.registry import register_protocol
 from stylepred_jax.evaluation.common import WindowSet
 
 

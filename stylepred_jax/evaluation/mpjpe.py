@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from stylepred_jax.data import h36m
 from stylepred_jax.data.pipeline import MotionDataset
-from stylepred_jax.evaluation import register_protocol
+from stylepred_jax.evaluation.registry import register_protocol
 from stylepred_jax.evaluation.common import WindowSet
 
 NUM_WINDOWS = 256

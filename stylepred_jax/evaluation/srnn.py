@@ -12,7 +12,7 @@ import numpy as np
 
 from stylepred_jax.data import h36m
 from stylepred_jax.data.pipeline import MotionDataset, append_one_hot
-from stylepred_jax.evaluation import register_protocol
+from stylepred_jax.evaluation.registry import register_protocol
 from stylepred_jax.evaluation.common import WindowSet
 
 

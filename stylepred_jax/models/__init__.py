@@ -6,3 +6,5 @@ Built in: `stylepred` (the paper), `seq2seq` (Martinez), `tprnn` (Chiu et al.),
 """
 from stylepred_jax.models.registry import (ModelSpec, build_model, is_trainable, known_models,  # noqa: F401
                                            model_spec, register_model)
+# The built-in models register themselves on import (after the registry exists).
+from stylepred_jax.models import baselines, rnn_baselines, simlpe, stylepred  # noqa: F401,E402

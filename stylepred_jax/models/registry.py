@@ -36,17 +36,11 @@ def register_model(name: str, trainable: bool = True, loss: str = "paper"):
   return deco
 
 
-def _load_builtin():
-  from stylepred_jax.models import baselines, rnn_baselines, simlpe, stylepred  # noqa: F401
-
-
 def known_models() -> tuple[str, ...]:
-  _load_builtin()
   return tuple(sorted(_MODELS))
 
 
 def model_spec(name: str) -> ModelSpec:
-  _load_builtin()
   if name not in _MODELS:
     raise ConfigError(f"config.model.name={name!r}: unknown model; expected one of {sorted(_MODELS)}. "
                      f"To add one, register it with @register_model in a module and pass "

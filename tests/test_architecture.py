@@ -1,0 +1,88 @@
+"""The import graph keeps the layers of docs/architecture.md: no import runs back up, no circles."""
+import ast
+import collections
+import pathlib
+
+ROOT = pathlib.Path(__file__).resolve().parents[1] / "stylepred_jax"
+
+# Lowest first; a module may import its own layer and the ones below (docs/architecture.md).
+LAYERS = [
+    ("base", ("errors", "io_util", "log_util", "layout", "rotations", "plugins", "parallel",
+              "configs", "workdir")),
+    ("metrics", ("metrics", "losses")),
+    ("data", ("data",)),
+    ("models", ("models", "rollout", "train_step", "checkpoint")),
+    ("evaluation", ("evaluation",)),
+    ("experiment", ("config_check", "experiment", "predictor")),
+    ("applications", ("compare", "export", "presets", "plotting", "sample", "style_space", "analysis")),
+    ("cli", ("cli", "")),                      # "" = the package itself (stylepred_jax/__init__.py)
+]
+
+
+def _layer(mod: str) -> int:
+  rel = mod.removeprefix("stylepred_jax").removeprefix(".")
+  top = rel.split(".")[0]
+  for i, (_, names) in enumerate(LAYERS):
+    if top in names:
+      return i
+  raise AssertionError(f"{mod}: in no layer of docs/architecture.md")
+
+
+def _graph():
+  mods = {}
+  for p in ROOT.rglob("*.py"):
+    rel = p.relative_to(ROOT.parent).with_suffix("").parts
+    mods[".".join(rel[:-1] if rel[-1] == "__init__" else rel)] = p
+  graph = collections.defaultdict(set)
+  for name, p in mods.items():
+    for node in ast.walk(ast.parse(p.read_text())):         # module- and function-level imports
+      if isinstance(node, ast.Import):
+        targets = [a.name for a in node.names]
+      elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+        targets = [f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in mods else node.module
+                   for a in node.names]
+      else:
+        continue
+      graph[name] |= {t for t in targets if t in mods and t != name}
+  return mods, graph
+
+
+def test_no_import_runs_back_up():
+  mods, graph = _graph()
+  up = [f"{a} ({LAYERS[_layer(a)][0]}) imports {b} ({LAYERS[_layer(b)][0]})"
+        for a in sorted(graph) for b in sorted(graph[a]) if _layer(b) > _layer(a)]
+  assert not up, "\n".join(up)
+  for m in mods:
+    _layer(m)                                               # every module is in a layer
+
+
+def test_no_import_circles():
+  _, graph = _graph()
+  index, low, stack, on, cycles, counter = {}, {}, [], set(), [], [0]
+
+  def visit(v):
+    index[v] = low[v] = counter[0]
+    counter[0] += 1
+    stack.append(v)
+    on.add(v)
+    for w in graph.get(v, ()):
+      if w not in index:
+        visit(w)
+        low[v] = min(low[v], low[w])
+      elif w in on:
+        low[v] = min(low[v], index[w])
+    if low[v] == index[v]:
+      comp = []
+      while True:
+        w = stack.pop()
+        on.discard(w)
+        comp.append(w)
+        if w == v:
+          break
+      if len(comp) > 1:
+        cycles.append(sorted(comp))
+
+  for v in list(graph):
+    if v not in index:
+      visit(v)
+  assert not cycles, cycles
