@@ -1,28 +1,22 @@
 """The installed tools from outside the repository: packaged configs, --help, the plugin path."""
 import os
+import pathlib
+import re
 import shutil
 import subprocess
 import sys
 
 import pytest
 
-README_MODULE = '''
-import flax.linen as nn
-from stylepred_jax.models import register_model
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-class Damped(nn.Module):
-  layout: object
-  num_cond: int = 2
 
-  @nn.compact
-  def __call__(self, frames, train: bool = False):
-    w = self.param("w", nn.initializers.constant(0.5), ())
-    return {"pred": frames[:, -1] + w * (frames[:, -1] - frames[:, -2])}
-
-@register_model("damped", loss="mse")
-def build(cfg, layout):
-  return Damped(layout)
-'''
+def _readme_module() -> str:
+  """The README's "Adding a method" module, verbatim."""
+  text = (ROOT / "README.md").read_text()
+  m = re.search(r"```python\n# my_baseline.py\n(.*?)```", text, re.S)
+  assert m, "README.md lost its '# my_baseline.py' example"
+  return m.group(1)
 
 
 def _tool(name):
@@ -42,7 +36,7 @@ def test_help_exits_0_and_names_the_main_flags(tmp_path):
 
 
 def test_readme_plugin_works_from_outside_the_repo(tmp_path):
-  (tmp_path / "my_baseline.py").write_text(README_MODULE)
+  (tmp_path / "my_baseline.py").write_text(_readme_module())
   wd = tmp_path / "run"
   r = subprocess.run([_tool("stylepred-train"), "--config=synthetic:smoke",
                       "--config.imports=('my_baseline',)", "--config.model.name=damped",
