@@ -18,7 +18,7 @@ from stylepred_jax.errors import ConfigError
 
 
 class Checkpointer:
-  def __init__(self, workdir: str, max_to_keep: int = 3, subdir: str = "checkpoints"):
+  def __init__(self, workdir: str, max_to_keep: int = 3, subdir: str = "checkpoints"):  # LAST_DIR
     self.directory = os.path.abspath(os.path.join(workdir, subdir))
     self._mngr = ocp.CheckpointManager(
         self.directory,
@@ -75,3 +75,27 @@ class Checkpointer:
 
   def close(self) -> None:
     self._mngr.close()
+
+
+# Checkpoint choice (`config.train.select`) lives here and nowhere else.
+LAST_DIR = "checkpoints"          # the latest `max_to_keep` checkpoints, for resume
+BEST_DIR = "checkpoints_best"     # the lowest-val-error checkpoint (train.select = "val")
+
+
+def best_checkpointer(workdir: str) -> Checkpointer:
+  return Checkpointer(workdir, 1, BEST_DIR)
+
+
+def selected_checkpointer(workdir: str, select: str, max_to_keep: int = 3) -> Checkpointer:
+  """The checkpointer whose latest step is the one `train.select` scores ("last" | "val").
+
+  Raises FileNotFoundError naming the folder when it holds no checkpoint.
+  """
+  if select not in ("last", "val"):
+    raise ConfigError(f"config.train.select={select!r}; expected last or val")
+  ck = best_checkpointer(workdir) if select == "val" else Checkpointer(workdir, max_to_keep)
+  if ck.latest_step() is None:
+    ck.close()
+    what = "val-selected checkpoint" if select == "val" else "checkpoint; run training first"
+    raise FileNotFoundError(f"train.select={select!r} but no {what} under {ck.directory}")
+  return ck

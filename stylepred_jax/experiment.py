@@ -22,7 +22,7 @@ import numpy as np
 from absl import logging
 
 from stylepred_jax import io_util, parallel, workdir as wd
-from stylepred_jax.checkpoint import Checkpointer
+from stylepred_jax.checkpoint import Checkpointer, best_checkpointer, selected_checkpointer
 from stylepred_jax.config_check import validate
 from stylepred_jax.plugins import load_imports
 from stylepred_jax.data import build_dataset
@@ -302,7 +302,7 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
   init_rng, run_rng = jax.random.split(rng)
   state = create_train_state(exp.model, init_rng, example_input(exp), tx)
   ckpt = Checkpointer(workdir, int(c.train.max_to_keep))
-  best = Checkpointer(workdir, 1, "checkpoints_best") if c.train.select == "val" else None
+  best = best_checkpointer(workdir) if c.train.select == "val" else None
   start, best_val = 0, float("inf")
   if ckpt.latest_step() is not None:
     state, run_rng, meta = ckpt.restore(state, run_rng)
@@ -497,19 +497,11 @@ def _restore_into(exp: Experiment, ck: Checkpointer, step: int | None = None):
 def restore_params(exp: Experiment, workdir: str) -> tuple[Any, dict]:
   """Params of the checkpoint to score, and which: {"step", "selected_by"[, "val_error"]}."""
   c = exp.config
+  ck = selected_checkpointer(workdir, c.train.select, int(c.train.max_to_keep))
+  state, _, meta = _restore_into(exp, ck)
+  info = {"step": int(state.step), "selected_by": c.train.select}
   if c.train.select == "val":
-    ck = Checkpointer(workdir, 1, "checkpoints_best")
-    if ck.latest_step() is None:
-      raise FileNotFoundError(f"train.select='val' but no val-selected checkpoint under "
-                              f"{ck.directory}")
-    state, _, meta = _restore_into(exp, ck)
-    info = {"step": int(state.step), "selected_by": "val", "val_error": meta.get("val_error")}
-  else:
-    ck = Checkpointer(workdir, int(c.train.max_to_keep))
-    if ck.latest_step() is None:
-      raise FileNotFoundError(f"no checkpoint under {ck.directory}; run experiments.train first")
-    state, _, _ = _restore_into(exp, ck)
-    info = {"step": int(state.step), "selected_by": "last"}
+    info["val_error"] = meta.get("val_error")
   ck.close()
   return state.params, info
 

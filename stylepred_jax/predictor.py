@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import ml_collections
 import numpy as np
 
-from stylepred_jax.checkpoint import Checkpointer
+from stylepred_jax.checkpoint import Checkpointer, selected_checkpointer
 from stylepred_jax.data.pipeline import Normalizer
 from stylepred_jax.layout import FrameLayout
 from stylepred_jax.models import build_model
@@ -77,7 +77,7 @@ def load(workdir: str, which: str = "selected") -> Predictor:
   load_imports(config)                       # a user model registered by a module of the run
   if which == "selected" and config.train.select == "val":
     ck.close()
-    ck = Checkpointer(workdir, 1, "checkpoints_best")
+    ck = selected_checkpointer(workdir, "val")
   model_layout = FrameLayout.from_dict(meta["model_layout"])
   model = build_model(config.model, model_layout)
   example = jnp.zeros((1, model.num_cond, model_layout.dim), jnp.float32)
