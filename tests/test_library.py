@@ -76,13 +76,14 @@ def test_a_toy_baseline_is_one_module_and_one_registry_call(smoke, tmp_path):
 
 def test_no_module_outside_data_and_evaluation_names_a_dataset():
   """Datasets are named only by their own modules (data/), the protocols that read them
-  (evaluation/), and the per-dataset config files (configs/)."""
+  (evaluation/), the per-dataset config files (configs/) and the command-line mains (cli/,
+  which were experiments/: e.g. the Table 1 analysis reads two named datasets)."""
   pat = re.compile(r"""["'](h36m|stylized|synthetic)["']|import (h36m|stylized|synthetic)\b|"""
                    r"""data\.(h36m|stylized|synthetic)\b|from stylepred_jax\.data\.(h36m|stylized|synthetic)""")
   bad = []
   for path in (ROOT / "stylepred_jax").rglob("*.py"):
     rel = path.relative_to(ROOT / "stylepred_jax").parts
-    if rel[0] in ("data", "evaluation", "configs"):
+    if rel[0] in ("data", "evaluation", "configs", "cli"):
       continue
     for i, line in enumerate(path.read_text().splitlines(), 1):
       if pat.search(line):

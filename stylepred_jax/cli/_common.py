@@ -13,7 +13,15 @@ from stylepred_jax.log_util import setup_logging
 FLAGS = flags.FLAGS
 
 
-PACKAGED = ("synthetic", "h36m", "h36m_3d", "stylized_walk")
+def _packaged() -> tuple[str, ...]:
+  """The launchable configs shipped in `stylepred_jax/configs/` (every module but the shared ones)."""
+  import pkgutil
+  from stylepred_jax import configs
+  return tuple(sorted(m.name for m in pkgutil.iter_modules(configs.__path__)
+                      if m.name not in ("base", "describe")))
+
+
+PACKAGED = _packaged()
 
 
 def define_config(lock: bool = True):
