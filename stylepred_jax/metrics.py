@@ -120,8 +120,8 @@ def interval(arms, clusters: np.ndarray, level: float = 0.95) -> dict:
   and w_c its share of the windows, C/(C-1) sum_c w_c^2 (u_c - m)^2 on
   n_eff - 1 = 1/sum w_c^2 - 1 degrees of freedom (Kish); and one term per arm
   with R >= 2 seeds: the variance over its seeds of the window mean, / R, on R - 1
-  degrees of freedom. The interval is m +- t(df) sqrt(v), df the smallest of the
-  terms carrying >= 5 % of v (conservative). Fewer than 2 units: no interval. Coverage measured in tests/test_coverage.py.
+  degrees of freedom. The interval is m +- t(df) sqrt(v), df Welch-Satterthwaite's
+  capped at the unit term's. Fewer than 2 units: no interval. Coverage measured in tests/test_coverage.py.
   """
   units = None
   m = 0.0
@@ -149,13 +149,12 @@ def interval(arms, clusters: np.ndarray, level: float = 0.95) -> dict:
   v_unit = c / (c - 1.0) * np.einsum("c,c...->...", w ** 2, (units - m) ** 2)
   terms = [(v_unit, max(n_eff - 1.0, 1e-3))] + seed_terms
   v = sum(t for t, _ in terms)
-  # Degrees of freedom: the smallest of those of the terms that carry >= 5 % of the
-  # variance. (Welch-Satterthwaite's combination covers only 89 % at 2 units x 5 seeds.)
-  share = [np.divide(t, v, out=np.zeros_like(v), where=v > 0) for t, _ in terms]
-  df = np.full_like(v, np.inf)
-  for (_, d), sh in zip(terms, share):
-    df = np.where(sh >= 0.05, np.minimum(df, d), df)
-  df = np.where(np.isinf(df), terms[0][1], df)
+  # Degrees of freedom: Welch-Satterthwaite's, but never more than the unit term's own
+  # (with 2-3 units the unit variance is itself poorly known; uncapped, Satterthwaite's
+  # df covered 89 % at 2 units x 5 seeds).
+  den = sum(np.square(t) / d for t, d in terms)
+  satt = np.where(den > 0, np.square(v) / np.where(den > 0, den, 1.0), terms[0][1])
+  df = np.minimum(satt, terms[0][1])
   half = t_quantile(np.maximum(df, 1e-3), level) * np.sqrt(v)
   out.update(lo=m - half, hi=m + half, se=np.sqrt(v), df=df)
   return out
