@@ -121,3 +121,62 @@ def test_released_weights_reproduce_the_authors_walking_numbers(h36m_root, h36m_
   pred32 = metrics.fill_skeleton(pred.astype(np.float64).reshape(256, 25, 22, 3) * 1000.0, gt)
   err = metrics.mpjpe(pred32, gt).mean(0)[[1, 3, 7, 9, 13, 24]]
   np.testing.assert_allclose(err, [9.7, 19.2, 34.2, 39.8, 48.0, 56.1], atol=0.15)
+
+
+def _oracle_simlpe_mpjpe(w, z):
+  """The authors' test pipeline, written out here in float64 numpy from their description
+  (their loader's zeroing, Rodrigues with its 1e-7, their row-vector loop that skips the
+  root's children, the release's forward pass, 10-frame chunks, the joint filling)."""
+  parent = np.asarray(h36m.PARENTS)
+  off = np.asarray(h36m.OFFSETS_MM)
+  p = w[..., :99].reshape(*w.shape[:-1], 33, 3).copy()
+  p[..., :2, :] = 0
+  r = p[..., 1:, :]
+  th = np.linalg.norm(r, axis=-1, keepdims=True)
+  k = r / (th + 1e-7)
+  kk = np.zeros(r.shape[:-1] + (3, 3))
+  kk[..., 0, 1], kk[..., 0, 2], kk[..., 1, 2] = -k[..., 2], k[..., 1], -k[..., 0]
+  kk = kk - np.swapaxes(kk, -1, -2)
+  rot = np.eye(3) + np.sin(th)[..., None] * kk + (1 - np.cos(th))[..., None] * kk @ kk
+  pos = np.broadcast_to(off, rot.shape[:-2] + (3,)).copy()
+  for i in range(1, 32):
+    if parent[i] > 0:
+      rot[..., i, :, :] = rot[..., i, :, :] @ rot[..., parent[i], :, :]
+      pos[..., i, :] = np.einsum("k,...kl->...l", off[i], rot[..., parent[i], :, :]) + pos[..., parent[i], :]
+  pos = pos / 1000.0
+  used = list(metrics.PREDICTED)
+  x, gt = pos[:, :50, used].reshape(len(w), 50, 66), pos[:, 50:]
+  d = simlpe.dct_matrix(50)
+  outs = []
+  for _ in range(3):
+    f = np.swapaxes((d @ x) @ z["motion_fc_in.weight"].T + z["motion_fc_in.bias"], 1, 2)
+    for j in range(48):
+      q = f"motion_transformer.transformer.{j}."
+      y = f @ z[q + "fc0.fc.weight"].T + z[q + "fc0.fc.bias"]
+      mu, var = y.mean(1, keepdims=True), y.var(1, keepdims=True)
+      f = f + (y - mu) / np.sqrt(var + 1e-5) * z[q + "norm0.alpha"] + z[q + "norm0.beta"]
+    o = (d.T @ (np.swapaxes(f, 1, 2) @ z["motion_fc_out.weight"].T + z["motion_fc_out.bias"]))[:, :10]
+    o = o + x[:, -1:]
+    outs.append(o)
+    x = np.concatenate([x[:, 10:], o], 1)
+  full = gt.copy()
+  full[:, :, used] = np.concatenate(outs, 1)[:, :25].reshape(len(w), 25, 22, 3)
+  full[:, :, list(metrics.DUPLICATES)] = full[:, :, list(metrics.TWINS)]
+  return np.linalg.norm((full - gt) * 1000, axis=-1).mean(-1).mean(0)
+
+
+@pytest.mark.data
+@pytest.mark.parametrize("action", ["eating", "smoking"])
+def test_released_weights_match_a_transcription_of_the_authors_test(h36m_root, h36m_cache, action):
+  if not WEIGHTS.is_file():
+    pytest.skip(f"{WEIGHTS} not found (the released siMLPe weights)")
+  w = h36m.srnn_test_windows(h36m_root, action, num=256, cache_dir=h36m_cache).astype(np.float64)
+  z = {k: v.astype(np.float64) for k, v in np.load(WEIGHTS).items()}
+  want = _oracle_simlpe_mpjpe(w, z)
+  gt = np.asarray(h36m.joint_positions_mm(w[:, 50:]))
+  model = simlpe.SiMLPe()
+  params = simlpe.load_released(str(WEIGHTS), model)
+  pred = np.asarray(make_predict_fn(model)(params, jnp.asarray(h36m.positions_m(w[:, :50])), 25))
+  got = metrics.mpjpe(metrics.fill_skeleton(pred.astype(np.float64).reshape(256, 25, 22, 3) * 1000.0, gt),
+                      gt).mean(0)
+  np.testing.assert_allclose(got, want, atol=0.01)
