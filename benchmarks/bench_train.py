@@ -17,7 +17,10 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
     first published), and encoding each new frame once (what the frame cache
     in `StylePred.feed` does); the fraction reached is floor / time;
   * compiled temp memory (XLA memory analysis) and the process's peak RSS;
-  * train steps/s of the CPU-sized synthetic main job (`configs/synthetic.py`).
+  * train steps/s of the CPU-sized synthetic main job (`configs/synthetic.py`);
+  * `loop: A steps/s vs bare step B steps/s (P% of the bare step)`: the training loop
+    (`experiment.train`, logging and checkpoints at their defaults) against its jitted
+    step in a tight loop, for the main job and for its paper-size model (`--loop_steps`).
 
 FLOPs are analytic: XLA's cost analysis counts a scan body once.
 """
@@ -135,6 +138,48 @@ def bench_main_job(steps: int) -> str:
           f"{int(c.train.num_steps)} steps ~ {int(c.train.num_steps) * dt / 60:.1f} min")
 
 
+def bench_loop(lstm_hidden: int | None, steps: int) -> str:
+  """`loop: A steps/s vs bare step B steps/s (P% of the bare step)` for the synthetic main job.
+
+  The loop is `experiment.train` with logging and checkpointing at the config's
+  defaults (steps/s from its last record, which leaves out the compiling first
+  step); the bare step is the same jitted step on one batch in a tight loop.
+  """
+  import json
+  import os
+  import tempfile
+  from stylepred_jax import experiment
+  from stylepred_jax.configs import synthetic
+  c = synthetic.get_config()
+  if lstm_hidden:
+    c.model.lstm_hidden = lstm_hidden
+  c.train.num_steps = steps
+  c.compile_cache_dir = "none"
+  exp = experiment.setup(c)
+  with tempfile.TemporaryDirectory() as wd:
+    experiment.train(exp, wd)
+    recs = [json.loads(l) for l in open(os.path.join(wd, "metrics.jsonl"))]
+  loop = recs[-1]["steps_per_s"]
+  sampler = experiment.make_sampler(exp)
+  run = experiment.run_length(c, sampler.steps_per_pass)
+  state = create_train_state(exp.model, jax.random.PRNGKey(0), experiment.example_input(exp),
+                             make_optimizer(c.train, run))
+  step = make_train_step(exp.model, c.train, run, loss=experiment.resolve_loss(c))
+  batch = {k: jnp.asarray(v) for k, v in next(sampler.iterate(0)).items()}
+  rng = jax.random.PRNGKey(0)
+  state, m = step(state, batch, rng)
+  jax.block_until_ready(m)
+  n = max(10, steps // 4)
+  t = time.perf_counter()
+  for _ in range(n):
+    state, m = step(state, batch, rng)
+  jax.block_until_ready(m)
+  bare = n / (time.perf_counter() - t)
+  return (f"loop ({'synthetic main job' if not lstm_hidden else f'synthetic, lstm {lstm_hidden}'}, "
+          f"{steps} steps, log every {c.train.log_every}, checkpoint every {c.train.checkpoint_every}): "
+          f"{loop:.2f} steps/s vs bare step {bare:.2f} steps/s ({100 * loop / bare:.0f}% of the bare step)")
+
+
 def main():
   ap = argparse.ArgumentParser()
   ap.add_argument("--steps", type=int, default=20)
@@ -147,6 +192,7 @@ def main():
   ap.add_argument("--no_cache", action="store_true",
                   help="roll out as a window model (re-encode all N frames per step)")
   ap.add_argument("--skip_main_job", action="store_true")
+  ap.add_argument("--loop_steps", type=int, default=200, help="steps of each loop measurement (0: skip)")
   args = ap.parse_args()
 
   cfg = base_config.get_base_config()
@@ -207,6 +253,9 @@ def main():
           f"{2 * shape[0] * shape[1] * shape[2] / matmul_seconds(*shape) / 1e9:.0f} GFLOP/s")
   if not args.skip_main_job:
     print(bench_main_job(max(5, args.steps)))
+  if args.loop_steps:
+    print(bench_loop(None, args.loop_steps))
+    print(bench_loop(args.lstm_hidden, max(20, args.loop_steps // 5)))
   print(f"peak RSS: {rss:.0f} MiB")
 
 
