@@ -32,7 +32,7 @@ from stylepred_jax.errors import ConfigError, DataFileError, Interrupted, NonFin
 from stylepred_jax.evaluation import evaluate_sets, get_protocol, method_errors
 from stylepred_jax.evaluation.common import position_errors
 from stylepred_jax.evaluation import report
-from stylepred_jax.evaluation.labelled import windows as labelled_windows
+from stylepred_jax.evaluation.labelled import window_set as labelled_window_set
 from stylepred_jax.layout import FrameLayout, check_layout_matches
 from stylepred_jax.models import build_model, is_trainable, model_spec
 from stylepred_jax.models.baselines import ZeroVelocity
@@ -244,13 +244,12 @@ class Validator:
   """Val-split error for checkpoint choice: mean Euler error over the horizon on val windows."""
 
   def __init__(self, exp: Experiment):
-    c = exp.config.copy_and_resolve_references()
-    with c.unlocked():
-      c.eval.windows_per_label = (int(exp.config.train.val_windows),)
+    c = exp.config
     if not exp.dataset.clips["val"]:
       raise ConfigError(f"config.train.val_every > 0 but dataset {exp.dataset.name!r} has no "
                         f"val clips (H3.6M: set config.data.val_subjects)")
-    self.ws = labelled_windows(exp.dataset, c, "val")[0]
+    self.ws = labelled_window_set(exp.dataset, "val", int(c.train.val_windows), int(c.eval.past),
+                                  int(c.eval.horizon), int(c.eval.seed), bool(c.eval.wrap_euler))
     self.exp = exp
     self.space = model_space(exp)
     self.predict = make_predict_fn(exp.model)

@@ -37,6 +37,12 @@ def horizon_frames(fps: float, horizons_ms=HORIZONS_MS) -> tuple[int, ...]:
   return tuple(out)
 
 
+def scored_horizons(fps: float, horizon: int) -> tuple[list[int], tuple[int, ...]]:
+  """The table horizons (ms) a horizon of `horizon` frames at `fps` reaches, and their frame indices."""
+  hms = [h for h in HORIZONS_MS if h * fps / 1000.0 <= horizon + 1e-9]
+  return hms, horizon_frames(fps, hms)
+
+
 def to_euler(frames: jnp.ndarray, layout: FrameLayout) -> jnp.ndarray:
   """(..., D) full-layout frames -> (..., 3 * len(scored_joints)) Martinez Euler angles."""
   idx = np.asarray([layout.rot_columns[j] for j in layout.scored_joints], np.int32)

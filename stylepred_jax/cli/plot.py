@@ -96,8 +96,8 @@ def _body():
   past_pts, bones = plotting.skeleton_points(ds.to_motion, base[0, :ws.past], root)
   gt_pts, _ = plotting.skeleton_points(ds.to_motion, base[0, ws.past:], root)
   pred_pts = {k: plotting.skeleton_points(ds.to_motion, v, root)[0] for k, v in preds.items()}
-  hms = [h for h in metrics.HORIZONS_MS if h * ws.fps / 1000.0 <= ws.horizon + 1e-9]
-  frames = list(metrics.horizon_frames(ws.fps, hms))
+  hms, frames = metrics.scored_horizons(ws.fps, ws.horizon)
+  frames = list(frames)
   out = _OUT.value or os.path.join(FLAGS.workdir, "plots")
   os.makedirs(out, exist_ok=True)
   stem = os.path.join(out, f"{ws.name}_{label}_{_INDEX.value:03d}")

@@ -18,7 +18,7 @@ from absl import flags, logging
 
 from stylepred_jax.cli._common import FLAGS, define_config, run_main
 from stylepred_jax import io_util, metrics, sample
-from stylepred_jax.evaluation.labelled import windows as labelled_windows
+from stylepred_jax.evaluation.labelled import window_set as labelled_window_set
 from stylepred_jax.experiment import setup
 from stylepred_jax.predictor import load
 
@@ -35,18 +35,17 @@ def _body():
   wd = FLAGS.workdir
   p = load(wd)
   exp = setup(c, wd)
-  cc = c.copy_and_resolve_references()
-  with cc.unlocked():
-    cc.eval.windows_per_label = (_W.value,)
-  ws = labelled_windows(exp.dataset, cc, "test")[0]
+  e = c.eval
+  ws = labelled_window_set(exp.dataset, "test", _W.value, int(e.past), int(e.horizon), int(e.seed),
+                           bool(e.wrap_euler))
   seeds = p.norm.normalize(ws.windows[:, :ws.past])
   s = np.asarray(sample.sample_futures(p.model, p.params, seeds, ws.horizon, _N.value,
                                        jax.random.PRNGKey(_SEED.value), _TW.value, _TS.value))
   raw = p.norm.denormalize(s)                                     # (S, B, T, D)
   gt = p.norm.denormalize(p.norm.normalize(ws.windows[:, ws.past:]))
   mean_pred = p.predict(ws.windows[:, :ws.past], ws.horizon)
-  hms = [h for h in metrics.HORIZONS_MS if h * ws.fps / 1000.0 <= ws.horizon]
-  frames = list(metrics.horizon_frames(ws.fps, hms))
+  hms, frames = metrics.scored_horizons(ws.fps, ws.horizon)
+  frames = list(frames)
   err = np.stack([np.asarray(metrics.euler_error(r, gt, p.layout, ws.wrap_euler)) for r in raw])
   mean_err = np.asarray(metrics.euler_error(mean_pred, gt, p.layout, ws.wrap_euler))
   e_gt = np.asarray(metrics.to_euler(gt, p.layout))
@@ -61,7 +60,7 @@ def _body():
   e_gt, e_s, e_det = (np.asarray(a, np.float64)[..., :k, :] for a in (e_gt, e_s, e_det))
   if ws.wrap_euler:
     e_gt, e_s, e_det = (np.unwrap(a, axis=-2) for a in (e_gt, e_s, e_det))
-  summ = lambda e: metrics.summarize(e, frames, ws.clusters, int(cc.eval.seed))
+  summ = lambda e: metrics.summarize(e, frames, ws.clusters, int(c.eval.seed))
   res = {"num_samples": _N.value, "windows": int(len(gt)), "horizons_ms": hms, "unit": "radians",
          "n_clusters": int(len(np.unique(ws.clusters))),
          "weight_temperature": _TW.value, "sigma_temperature": _TS.value,

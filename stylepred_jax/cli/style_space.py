@@ -16,7 +16,7 @@ from absl import flags, logging
 
 from stylepred_jax.cli._common import FLAGS, define_config, run_main
 from stylepred_jax import io_util, style_space
-from stylepred_jax.evaluation.labelled import windows as labelled_windows
+from stylepred_jax.evaluation.labelled import window_set as labelled_window_set
 from stylepred_jax.experiment import setup
 from stylepred_jax.predictor import load
 
@@ -26,10 +26,10 @@ _W = flags.DEFINE_integer("windows_per_label", 64, "Test windows per style.")
 
 
 def _body():
-  c = _CONFIG.value.copy_and_resolve_references()
-  with c.unlocked():
-    c.eval.windows_per_label = (_W.value,)
-  ws = labelled_windows(setup(c).dataset, c, "test")[0]
+  c = _CONFIG.value
+  e = c.eval
+  ws = labelled_window_set(setup(c).dataset, "test", _W.value, int(e.past), int(e.horizon),
+                           int(e.seed), bool(e.wrap_euler))
   dirs = {"this": FLAGS.workdir} | ({"other": _OTHER.value} if _OTHER.value else {})
   out, emb, per = {}, {}, {}
   for key, d in dirs.items():

@@ -108,8 +108,7 @@ def method_space(spec) -> tuple[Callable, Any, str]:
 
 
 def scored_horizons(ws: WindowSet) -> tuple[list[int], tuple[int, ...]]:
-  hms = [h for h in metrics.HORIZONS_MS if h * ws.fps / 1000.0 <= ws.horizon + 1e-9]
-  return hms, metrics.horizon_frames(ws.fps, hms)
+  return metrics.scored_horizons(ws.fps, ws.horizon)
 
 
 def summaries(err: np.ndarray, ws: WindowSet, seed: int, angles=None) -> dict[str, dict]:

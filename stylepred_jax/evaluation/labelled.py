@@ -15,14 +15,18 @@ from stylepred_jax.evaluation.common import WindowSet
 
 @register_protocol("labelled")
 def windows(dataset: MotionDataset, config, split: str = "test") -> list[WindowSet]:
+  """One set per entry of `config.eval.windows_per_label` (`window_set` with the eval keys)."""
   e = config.eval
-  past, horizon = int(e.past), int(e.horizon)
+  return [window_set(dataset, split, int(n), int(e.past), int(e.horizon), int(e.seed),
+                     bool(e.wrap_euler)) for n in tuple(e.windows_per_label)]
+
+
+def window_set(dataset: MotionDataset, split: str, windows_per_label: int, past: int, horizon: int,
+               seed: int = 0, wrap_euler: bool = False) -> WindowSet:
+  """`labelled{n}`: n seeded windows of past + horizon frames per label from `split`'s clips."""
   if not dataset.clips[split]:
     raise ValueError(f"evaluation: the {split!r} split of dataset {dataset.name!r} has no clips")
-  out = []
-  for n in tuple(e.windows_per_label):
-    w, labs, clip = sample_windows(dataset.clips[split], dataset.labels[split], past + horizon,
-                                   int(n), int(e.seed), with_clips=True)
-    out.append(WindowSet(f"labelled{int(n)}", w, labs, clip.astype(np.int64), dataset.label_names,
-                         past, horizon, dataset.fps, bool(e.wrap_euler)))
-  return out
+  w, labs, clip = sample_windows(dataset.clips[split], dataset.labels[split], past + horizon,
+                                 int(windows_per_label), int(seed), with_clips=True)
+  return WindowSet(f"labelled{int(windows_per_label)}", w, labs, clip.astype(np.int64),
+                   dataset.label_names, past, horizon, dataset.fps, bool(wrap_euler))
