@@ -23,6 +23,7 @@ from stylepred_jax.data.pipeline import Normalizer
 from stylepred_jax.layout import FrameLayout
 from stylepred_jax.models import build_model
 from stylepred_jax.plugins import load_imports
+from stylepred_jax.workdir import with_defaults
 from stylepred_jax.rollout import make_predict_fn
 from stylepred_jax.train_step import RunLength, create_train_state, make_optimizer
 
@@ -73,7 +74,7 @@ def load(workdir: str, which: str = "selected") -> Predictor:
   if "normalizer" not in meta:
     raise ValueError(f"{ck.directory}: checkpoint metadata has no normaliser (written by an "
                      f"older version); retrain, or evaluate with the dataset")
-  config = ml_collections.ConfigDict(meta["config"])
+  config = with_defaults(meta["config"])
   load_imports(config)                       # a user model registered by a module of the run
   if which == "selected" and config.train.select == "val":
     ck.close()

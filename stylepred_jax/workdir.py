@@ -137,6 +137,22 @@ def config_diff(old: Mapping, new: Mapping) -> list[tuple[str, Any, Any]]:
           if a.get(k, "<absent>") != b.get(k, "<absent>")]
 
 
+def with_defaults(record: Mapping):
+  """A workdir's recorded config as a ConfigDict, keys added by later versions at their defaults."""
+  import ml_collections
+  from stylepred_jax.configs.base import get_base_config
+
+  def merge(base: dict, rec: Mapping) -> dict:
+    out = dict(rec)
+    for k, v in base.items():
+      if k not in out:
+        out[k] = v
+      elif isinstance(v, dict) and isinstance(out[k], Mapping):
+        out[k] = merge(v, out[k])
+    return out
+  return ml_collections.ConfigDict(merge(get_base_config().to_dict(), record))
+
+
 def _base_defaults() -> dict[str, Any]:
   """Flattened defaults of `configs/base.py`: a key added by a later version, absent from an
   older workdir's record and still at its default, is no change."""
