@@ -67,7 +67,7 @@ def released(cfg) -> bool:
 def compare(config, workdir: str, methods: list[str], budget_frames: int = 0,
             pairs: list[tuple[str, str]] | None = None, seeds: tuple[int, ...] | None = None) -> dict:
   load_imports(config)
-  check_presets(methods)
+  check_presets(methods, config)
   seeds = tuple(seeds) if seeds else (int(config.seed),)
   runs = {name: method_runs(config, workdir, name, budget_frames, seeds) for name in methods}
   results = {}
@@ -89,7 +89,7 @@ def summarize_existing(config, workdir: str, methods: list[str], budget_frames: 
   listed in `missing_runs` (and logged); a method with no scored run at all is an error.
   """
   load_imports(config)
-  check_presets(methods)
+  check_presets(methods, config)
   seeds = tuple(seeds) if seeds else (int(config.seed),)
   runs, results, missing = {}, {}, []
   for name in methods:

@@ -48,7 +48,7 @@ PRESETS: dict[str, dict[str, Any]] = {
                "train.optimizer": "adam", "train.learning_rate": 3e-4, "train.lr_decay_per_epoch": 1.0,
                "train.lr_drop_at": 0.75, "train.lr_drop_to": 1e-5, "train.weight_decay": 1e-4,
                "train.batch_size": 256, "train.augment_reverse": True, "train.grad_clip": 0.0,
-               "train.loss": "auto"},
+               "train.loss": "auto", "model.simlpe.weights": ""},
     "zero_velocity": {"model.name": "zero_velocity"},
     "constant_velocity": {"model.name": "constant_velocity"},
 }
@@ -60,14 +60,18 @@ DISPLAY = {"stylepred": "Zhong et al. (stylepred)", "stylepred_wo_se": "w/o SE",
            "seq2seq_unsup": "Seq2seq (residual unsup.)", "tprnn": "TP-RNN",
            "seq2seq_sup_adam": "Seq2seq (residual sup., Adam; label one-hot: privileged)",
            "seq2seq_unsup_adam": "Seq2seq (residual unsup., Adam)", "tprnn_adam": "TP-RNN (Adam)",
-           "simlpe": "siMLPe", "zero_velocity": "zero-velocity", "constant_velocity": "constant-velocity",
+           "simlpe": "siMLPe (trained here)", "simlpe_released": "siMLPe (authors' weights)",
+           "zero_velocity": "zero-velocity", "constant_velocity": "constant-velocity",
            **{f"stylepred_n{n}": f"stylepred N={n}" for n in range(2, 7)}}
 
 
-def check_presets(names) -> None:
+def check_presets(names, config=None) -> None:
   bad = [n for n in names if n not in PRESETS]
   if bad:
     raise ValueError(f"--methods: unknown method(s) {bad}; expected some of {sorted(PRESETS)}")
+  if config is not None and "simlpe_released" in names and not config.model.simlpe.weights:
+    raise ValueError("--methods=simlpe_released needs --config.model.simlpe.weights=PATH (the "
+                     "authors' .npz); 'simlpe' trains it here instead")
 
 
 def _get(c, key):
