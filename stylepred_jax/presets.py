@@ -41,7 +41,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     "seq2seq_sup_adam": {**_RNN, "model.name": "seq2seq", "data.label_one_hot": True, **_ADAM},
     "seq2seq_unsup_adam": {**_RNN, "model.name": "seq2seq", **_ADAM},
     "tprnn_adam": {**_RNN, "model.name": "tprnn", **_ADAM},
-    # siMLPe (H3.6M 3D protocol): with --config.model.simlpe.weights, the authors' release.
+    # siMLPe (H3.6M 3D protocol): the authors' release (needs --config.model.simlpe.weights=PATH),
+    # and the same trained here as the authors do.
+    "simlpe_released": {"model.name": "simlpe"},
     # Trained here as the authors do (their Adam, lr drop, L2, batch 256, 10-frame targets,
     # time-reversal augmentation, 50 conditioning frames).
     "simlpe": {"model.name": "simlpe", "model.num_cond": 50, "train.unroll": 10,
