@@ -8,7 +8,7 @@ scores every method on every set with the one Euler-error path, and
 
   results["sets"][set_name][label or "average"][method] = summary
 
-with `summary = {"mean", "ci95", "n", "n_clusters"}` (cluster bootstrap,
+with `summary = {"mean", "ci95", "n", "n_clusters"}` (t-interval over units,
 `stylepred_jax.metrics`). Registering a protocol is one module and one
 `register_protocol` call.
 """
