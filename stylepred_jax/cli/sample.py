@@ -4,8 +4,8 @@
       [--num_samples=10] [--windows_per_label=4] [--weight_temperature=1] [--sigma_temperature=1]
 
 Writes DIR/samples/samples.npz (raw futures, (S, B, T, D)), samples.json
-(best-of-S and mean-of-S Euler error at each horizon with 95 % t-intervals over clips
-CIs over clips, APD diversity in Euler radians, NPSS of the samples, and the
+(best-of-S and mean-of-S Euler error at each horizon with 95 % t-intervals over
+clips, APD diversity in Euler radians, NPSS of the samples, and the
 same for the deterministic mixture-mean prediction) and, with matplotlib,
 fan.png (the futures of one joint angle). docs/sampling.md says what the
 numbers mean and what the deterministic prediction trades against samples.
