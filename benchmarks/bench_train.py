@@ -115,7 +115,7 @@ def _temp_mb(jitted, *args) -> float:
 def bench_main_job(steps: int) -> str:
   """Train steps/s of configs/synthetic.py's model on its own data shape (no data build)."""
   from stylepred_jax.configs import synthetic
-  from stylepred_jax.data.synthetic import synthetic_layout
+  from stylepred_jax.data.synthetic import layout as synthetic_layout
   c = synthetic.get_config()
   layout = synthetic_layout()
   model = build_model(c.model, layout)
