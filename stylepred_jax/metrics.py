@@ -129,10 +129,7 @@ def interval(arms, clusters: np.ndarray, level: float = 0.95) -> dict:
   degrees of freedom. The interval is m +- t(df) sqrt(v), df Welch-Satterthwaite's
   capped at the unit term's. Fewer than 2 units: no interval. Coverage measured in tests/test_coverage.py.
   """
-  units = None
-  m = 0.0
-  seed_terms = []
-  counts = None
+  units, counts, seed_terms = None, None, []
   for sign, e in arms:
     e = np.asarray(e, np.float64)
     per_seed = np.stack([_unit_means(x, clusters)[0] for x in e])      # (R, C, H)
