@@ -18,6 +18,8 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
     in `StylePred.feed` does); the fraction reached is floor / time;
   * compiled temp memory (XLA memory analysis) and the process's peak RSS;
   * train steps/s of the CPU-sized synthetic main job (`configs/synthetic.py`);
+  * `rnn <name>`: a train step of each recurrent baseline (Martinez protocol shapes,
+    hidden 256 and 1024) against its own floor;
   * `loop: A steps/s vs bare step B steps/s (P% of the bare step)`: the training loop
     (`experiment.train`, logging and checkpoints at their defaults) against its jitted
     step in a tight loop, for the main job and for its paper-size model (`--loop_steps`).
@@ -138,6 +140,52 @@ def bench_main_job(steps: int) -> str:
           f"{int(c.train.num_steps)} steps ~ {int(c.train.num_steps) * dt / 60:.1f} min")
 
 
+def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, steps: int) -> str:
+  """`rnn <name>`: one Martinez-protocol train step of a recurrent baseline against its floor.
+
+  H3.6M frame (102-D), N = 50 conditioning frames, K = 25 (the preset's
+  `train.unroll = eval.horizon`), Adam. Floor: every kernel of the param tree
+  as a (batch, in) @ (in, out) matmul at this machine's rate for that shape,
+  once per time step it runs (recurrent kernels over N - 1 + K steps, the
+  output layers over K), times 3 for training (forward, and the two backward
+  products at their own shapes).
+  """
+  from stylepred_jax.configs import h36m as h36m_config
+  from stylepred_jax.data.h36m import layout as h36m_layout
+  c = h36m_config.get_config()
+  c.model.name, c.model.num_cond, c.train.unroll = name, num_cond, unroll
+  c.model[name].hidden = hidden
+  lay = h36m_layout()
+  model = build_model(c.model, lay)
+  st = create_train_state(model, jax.random.PRNGKey(0), jnp.zeros((1, num_cond, lay.dim)),
+                          make_optimizer(c.train, RunLength(1000, 10)))
+  step = make_train_step(model, c.train, RunLength(1000, 10), loss="mse")
+  batch = {"frames": jax.random.normal(jax.random.PRNGKey(1), (batch, num_cond + unroll, lay.dim))}
+  rng = jax.random.PRNGKey(0)
+  st, m = step(st, batch, rng)
+  jax.block_until_ready(m)
+  best = float("inf")
+  for _ in range(3):
+    t = time.perf_counter()
+    for _ in range(max(1, steps // 3)):
+      st, m = step(st, batch, rng)
+    jax.block_until_ready(m)
+    best = min(best, (time.perf_counter() - t) / max(1, steps // 3))
+  dt = best
+  floor = 0.0
+  for path, w in jax.tree_util.tree_flatten_with_path(st.params)[0]:
+    if w.ndim != 2:
+      continue
+    key = jax.tree_util.keystr(path)
+    uses = unroll if ("out" in key or "mlp" in key) else num_cond - 1 + unroll
+    i, o = w.shape
+    floor += uses * (matmul_seconds(batch, i, o) + matmul_seconds(batch, o, i)
+                     + matmul_seconds(i, batch, o))
+  return (f"rnn {name} (hidden {hidden}, batch {batch}, N={num_cond}, K={unroll}, 102-D): "
+          f"{dt * 1e3:.1f} ms/step ({1 / dt:.1f} steps/s); floor {floor * 1e3:.1f} ms: "
+          f"{dt / floor:.2f}x the floor")
+
+
 def bench_loop(lstm_hidden: int | None, steps: int) -> str:
   """`loop: A steps/s vs bare step B steps/s (P% of the bare step)` for the synthetic main job.
 
@@ -192,6 +240,7 @@ def main():
   ap.add_argument("--no_cache", action="store_true",
                   help="roll out as a window model (re-encode all N frames per step)")
   ap.add_argument("--skip_main_job", action="store_true")
+  ap.add_argument("--skip_rnn", action="store_true", help="no lines for the RNN baselines")
   ap.add_argument("--loop_steps", type=int, default=200, help="steps of each loop measurement (0: skip)")
   args = ap.parse_args()
 
@@ -253,6 +302,10 @@ def main():
           f"{2 * shape[0] * shape[1] * shape[2] / matmul_seconds(*shape) / 1e9:.0f} GFLOP/s")
   if not args.skip_main_job:
     print(bench_main_job(max(5, args.steps)))
+  if not args.skip_rnn:
+    for name in ("seq2seq", "tprnn"):
+      for hidden in (256, 1024):
+        print(bench_rnn(name, hidden, 16, 50, 25, max(3, args.steps // 2)))
   if args.loop_steps:
     print(bench_loop(None, args.loop_steps))
     print(bench_loop(args.lstm_hidden, max(20, args.loop_steps // 5)))

@@ -73,13 +73,51 @@ class Checkpointer:
     new_state = state.replace(params=tree["params"], opt_state=tree["opt_state"], step=tree["step"])
     return new_state, tree["rng"], dict(got["meta"])
 
+  def restore_params(self, params_like: Any, step: int | None = None) -> tuple[Any, int]:
+    """(params, step): the params alone, into the structure of `params_like` (arrays or
+    `jax.ShapeDtypeStruct`s, e.g. `models.param_shapes`); the optimiser state stays on disk.
+    """
+    step = self.latest_step() if step is None else step
+    if step is None:
+      raise FileNotFoundError(f"no checkpoint in {self.directory}")
+    abstract = {"params": jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, params_like)}
+    try:
+      got = ocp.PyTreeCheckpointer().restore(
+          os.path.join(self.directory, str(step), "state"),
+          args=ocp.args.PyTreeRestore(abstract, partial_restore=True,
+                                      restore_args=ocp.checkpoint_utils.construct_restore_args(abstract)))
+    except Exception as e:  # orbax raises ValueError/KeyError/TypeError with huge messages
+      raise ConfigError(f"{self.directory}/{step}: the checkpoint's params do not fit the model the "
+                        f"config builds ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
+    want = jax.tree_util.tree_flatten_with_path(abstract["params"])[0]
+    have = jax.tree_util.tree_flatten_with_path(got["params"])[0]
+    bad = [f"{jax.tree_util.keystr(pw)}: checkpoint {tuple(h.shape)}, model {tuple(w.shape)}"
+           for (pw, w), (_, h) in zip(want, have) if tuple(w.shape) != tuple(h.shape)]
+    if len(want) != len(have) or bad:
+      raise ConfigError(f"{self.directory}/{step}: the checkpoint's params do not fit the model the "
+                        f"config builds ({'; '.join(bad[:3]) or 'another parameter tree'})")
+    return got["params"], int(step)
+
   def close(self) -> None:
     self._mngr.close()
 
 
-# Checkpoint choice (`config.train.select`) lives here and nowhere else.
+# Checkpoint choice (`config.train.select`) lives here and nowhere else: training asks
+# `tracks_best`, everything that scores or loads a workdir asks `restore_selected_params`.
+SELECT = ("last", "val")          # the values of config.train.select
 LAST_DIR = "checkpoints"          # the latest `max_to_keep` checkpoints, for resume
 BEST_DIR = "checkpoints_best"     # the lowest-val-error checkpoint (train.select = "val")
+
+
+def _check_select(select: str) -> None:
+  if select not in SELECT:
+    raise ConfigError(f"config.train.select={select!r}; expected one of {list(SELECT)}")
+
+
+def tracks_best(select: str) -> bool:
+  """Whether training keeps a best-val checkpoint beside the latest ones."""
+  _check_select(select)
+  return select == "val"
 
 
 def best_checkpointer(workdir: str) -> Checkpointer:
@@ -91,11 +129,31 @@ def selected_checkpointer(workdir: str, select: str, max_to_keep: int = 3) -> Ch
 
   Raises FileNotFoundError naming the folder when it holds no checkpoint.
   """
-  if select not in ("last", "val"):
-    raise ConfigError(f"config.train.select={select!r}; expected last or val")
-  ck = best_checkpointer(workdir) if select == "val" else Checkpointer(workdir, max_to_keep)
+  ck = best_checkpointer(workdir) if tracks_best(select) else Checkpointer(workdir, max_to_keep)
   if ck.latest_step() is None:
     ck.close()
     what = "val-selected checkpoint" if select == "val" else "checkpoint; run training first"
     raise FileNotFoundError(f"train.select={select!r} but no {what} under {ck.directory}")
   return ck
+
+
+def restore_selected_params(workdir: str, select: str, params_like: Any,
+                            which: str = "selected") -> tuple[Any, dict]:
+  """(params, info) of the checkpoint a workdir's evaluation scores.
+
+  `which="selected"`: the best-val checkpoint when `select == "val"`, else the
+  latest; `"latest"`: the latest whatever `select` says. `info` is
+  {"step", "selected_by"[, "val_error"]}, as results.json records it.
+  """
+  if which not in ("selected", "latest"):
+    raise ValueError(f"which={which!r}; expected 'selected' or 'latest'")
+  use = select if which == "selected" else "last"
+  ck = selected_checkpointer(workdir, use)
+  try:
+    params, step = ck.restore_params(params_like)
+    info = {"step": step, "selected_by": use}
+    if use == "val":
+      info["val_error"] = ck.read_meta(step).get("val_error")
+    return params, info
+  finally:
+    ck.close()

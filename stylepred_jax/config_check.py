@@ -4,6 +4,8 @@ from __future__ import annotations
 from stylepred_jax.data import known_datasets
 from stylepred_jax.errors import ConfigError
 from stylepred_jax.evaluation import known_protocols
+from stylepred_jax.losses import LOSS_TERMS
+from stylepred_jax.checkpoint import SELECT, tracks_best
 from stylepred_jax.models import known_models
 
 
@@ -63,8 +65,7 @@ RANGES: dict[str, Range] = {
     "train.steps_per_epoch": _N0, "train.stop_after": _N0, "train.unroll": _N1,
     "train.val_every": _N0, "train.val_windows": _N1,
     "train.grad_clip": _NONNEG, "train.learning_rate": _POS,
-    "train.loss_weights.kl": _NONNEG, "train.loss_weights.pre": _NONNEG,
-    "train.loss_weights.recon": _NONNEG, "train.loss_weights.smooth": _NONNEG,
+    **{f"train.loss_weights.{k}": _NONNEG for k in LOSS_TERMS},
     "train.lr_decay_per_epoch": Range(0.0, 1.0, integer=False, open_lo=True),
     "train.lr_drop_at": Range(0.0, 1.0, integer=False, open_hi=True), "train.lr_drop_to": _POS,
     "train.teacher_decay_per_epoch": _NONNEG, "train.teacher_floor": _UNIT,
@@ -127,8 +128,8 @@ def validate(config) -> None:
         f"{t.sampler!r}; expected windows or martinez")
   _need(t.on_nonfinite in ("stop", "skip"), "train.on_nonfinite",
         f"{t.on_nonfinite!r}; expected stop or skip")
-  _need(t.select in ("last", "val"), "train.select", f"{t.select!r}; expected last or val")
-  _need(t.select != "val" or int(t.val_every) > 0, "train.val_every",
+  _need(t.select in SELECT, "train.select", f"{t.select!r}; expected one of {list(SELECT)}")
+  _need(not tracks_best(t.select) or int(t.val_every) > 0, "train.val_every",
         "train.select='val' needs train.val_every > 0")
-  for k in ("kl", "pre", "recon", "smooth"):
+  for k in LOSS_TERMS:
     _need(k in config.train.loss_weights, f"train.loss_weights.{k}", "missing loss weight")

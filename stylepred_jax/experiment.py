@@ -10,7 +10,7 @@ Nothing here names a dataset or a protocol: both come from registries.
 from __future__ import annotations
 
 import dataclasses
-import json
+import itertools
 import os
 import time
 from typing import Any, Callable
@@ -21,20 +21,21 @@ import jax.numpy as jnp
 import numpy as np
 from absl import logging
 
-from stylepred_jax import io_util, parallel, workdir as wd
-from stylepred_jax.checkpoint import Checkpointer, best_checkpointer, selected_checkpointer
+from stylepred_jax import loop, parallel, workdir as wd
+from stylepred_jax.checkpoint import Checkpointer, best_checkpointer, restore_selected_params, tracks_best
 from stylepred_jax.config_check import validate
 from stylepred_jax.plugins import load_imports
 from stylepred_jax.data import build_dataset
 from stylepred_jax.data.pipeline import (MartinezSampler, MotionDataset, Normalizer, WindowSampler,
                                          with_label_one_hot)
-from stylepred_jax.errors import ConfigError, DataFileError, Interrupted, NonFiniteError
+from stylepred_jax.errors import ConfigError, DataFileError
 from stylepred_jax.evaluation import evaluate_sets, get_protocol, method_errors
 from stylepred_jax.evaluation.common import position_errors
 from stylepred_jax.evaluation import report
 from stylepred_jax.evaluation.labelled import window_set as labelled_window_set
 from stylepred_jax.layout import FrameLayout, check_layout_matches
-from stylepred_jax.models import build_model, is_trainable, model_spec
+from stylepred_jax import models
+from stylepred_jax.models import build_model, is_trainable, model_spec, param_shapes
 from stylepred_jax.models.baselines import ZeroVelocity
 from stylepred_jax.rollout import make_predict_fn
 from stylepred_jax.train_step import RunLength, create_train_state, make_optimizer, make_train_step
@@ -126,13 +127,8 @@ def setup(config, workdir: str | None = None) -> Experiment:
 
 
 def example_input(exp: Experiment) -> jnp.ndarray:
-  dim = int(exp.model.dim) if model_space(exp) == "xyz" else exp.layout.dim
-  return jnp.zeros((1, exp.model.num_cond, dim), jnp.float32)
-
-
-def _fmt_time(s: float) -> str:
-  s = int(max(s, 0))
-  return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+  model_space(exp)                           # a position model needs a dataset with positions
+  return models.example_input(exp.model, exp.layout)
 
 
 def model_space(exp: Experiment) -> str:
@@ -182,64 +178,6 @@ def resolve_loss(config) -> str:
   return model_spec(config.model.name).loss if config.train.loss == "auto" else config.train.loss
 
 
-def _tb_tag(key: str) -> str:
-  if key == "loss" or key.startswith("l_"):
-    return f"loss/{key}"
-  if key in ("p_teacher", "learning_rate"):
-    return f"schedule/{key}"
-  return f"val/{key}" if key.startswith("val_") else f"train/{key}"
-
-
-class MetricsLog:
-  """WORKDIR/metrics.jsonl: on resume at step s, records after s are dropped first.
-
-  With `tensorboard` and tensorboardX installed, the same scalars also go to
-  TensorBoard event files in WORKDIR (`tensorboard --logdir WORKDIR`); a resumed
-  run purges the events past step s, as metrics.jsonl does.
-  """
-
-  def __init__(self, workdir: str, start: int, tensorboard: bool = False):
-    self.path = os.path.join(workdir, "metrics.jsonl")
-    kept = []
-    if os.path.exists(self.path):
-      with open(self.path, encoding="utf-8") as f:
-        for line in f:
-          try:
-            rec = json.loads(line)
-          except ValueError:
-            continue                                    # a line torn by a kill
-          if int(rec.get("step", 0)) <= start:
-            kept.append(json.dumps(rec))
-    io_util.atomic_write_text(self.path, "".join(k + "\n" for k in kept))
-    self._f = open(self.path, "a", encoding="utf-8")
-    self._tb = None
-    if tensorboard:
-      try:
-        from tensorboardX import SummaryWriter
-      except ImportError:
-        logging.info("tensorboardX not installed (the viz extra): no TensorBoard events")
-      else:
-        self._tb = SummaryWriter(workdir, purge_step=start + 1 if start else None, flush_secs=30)
-
-  def write(self, rec: dict) -> None:
-    clean, _ = io_util.to_strict_json(rec)
-    self._f.write(json.dumps(clean, allow_nan=False) + "\n")
-    self._f.flush()
-    if self._tb is not None:
-      for k, v in clean.items():
-        if k != "step" and isinstance(v, (int, float)) and not isinstance(v, bool):
-          self._tb.add_scalar(_tb_tag(k), v, int(clean["step"]))
-
-  def close(self) -> None:
-    self._f.close()
-    if self._tb is not None:
-      self._tb.close()
-
-
-def _finite_tree(tree) -> bool:
-  return all(bool(np.isfinite(np.asarray(x)).all()) for x in jax.tree_util.tree_leaves(tree))
-
-
 class Validator:
   """Val-split error for checkpoint choice: mean Euler error over the horizon on val windows."""
 
@@ -279,41 +217,23 @@ def train(exp: Experiment, workdir: str, stop_after: int | None = None,
     return _train(exp, workdir, stop_after, on_step)
 
 
-def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
-           on_step: Callable[[int], None] | None = None):
-  """Train (or resume) in `workdir`; returns the final TrainState.
-
-  `stop_after` ends the loop early at that global step (as a kill would), for
-  resume tests; `on_step(step)` is called after each completed step.
-  Non-finite loss or gradients stop the run (NonFiniteError) before anything
-  of that state is saved, unless `train.on_nonfinite = "skip"`.
-  """
-  c = exp.config
-  wd.ensure_workdir(workdir)
-  wd.check_config(c, workdir, writing=parallel.is_writer())
-  wd.check_split(exp.dataset, workdir, writing=parallel.is_writer())
-  mesh = parallel.make_mesh(c.mesh.data)
-  parallel.check_divides(int(c.train.batch_size), mesh)
-  sampler = make_sampler(exp)
-  run = run_length(c, sampler.steps_per_pass)
-  tx = make_optimizer(c.train, run)
-  rng = jax.random.PRNGKey(int(c.seed))
-  init_rng, run_rng = jax.random.split(rng)
+def _resume(exp: Experiment, workdir: str, ckpt: Checkpointer, tx) -> tuple[Any, jax.Array, int]:
+  """(state, run_rng, start): fresh at step 0, or the latest checkpoint with its data position."""
+  init_rng, run_rng = jax.random.split(jax.random.PRNGKey(int(exp.config.seed)))
   state = create_train_state(exp.model, init_rng, example_input(exp), tx)
-  ckpt = Checkpointer(workdir, int(c.train.max_to_keep))
-  best = best_checkpointer(workdir) if c.train.select == "val" else None
-  start, best_val = 0, float("inf")
-  if ckpt.latest_step() is not None:
-    state, run_rng, meta = ckpt.restore(state, run_rng)
-    start = int(state.step)
-    if meta.get("data", {}).get("next_step") != start:
-      raise RuntimeError(f"checkpoint {ckpt.directory}/{start}: data position "
-                         f"{meta.get('data')} does not match step {start}")
-    if best is not None and best.latest_step() is not None:
-      best_val = float(best.read_meta()["val_error"])
-    logging.info("resumed from %s at step %d", ckpt.directory, start)
-  state = jax.device_put(state, parallel.replicated(mesh))
-  run_rng = jax.device_put(run_rng, parallel.replicated(mesh))
+  if ckpt.latest_step() is None:
+    return state, run_rng, 0
+  state, run_rng, meta = ckpt.restore(state, run_rng)
+  start = int(state.step)
+  if meta.get("data", {}).get("next_step") != start:
+    raise RuntimeError(f"checkpoint {ckpt.directory}/{start}: data position "
+                       f"{meta.get('data')} does not match step {start}")
+  logging.info("resumed from %s at step %d", ckpt.directory, start)
+  return state, run_rng, start
+
+
+def _log_run(exp: Experiment, state, sampler: WindowSampler, run: RunLength, mesh) -> None:
+  c = exp.config
   logging.info("%s", parallel.describe(mesh))
   num_params = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
   logging.info("model %s: %d parameters, loss %s; %d training windows", c.model.name, num_params,
@@ -322,187 +242,74 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
                "schedules count %d epochs of %g steps", run.num_steps, int(c.train.batch_size),
                int(c.train.unroll), run.num_steps / max(sampler.steps_per_pass, 1),
                sampler.steps_per_pass, run.num_epochs, round(run.num_steps / run.num_epochs, 2))
-  train_step = make_train_step(exp.model, c.train, run, loss=resolve_loss(c), mesh=mesh)
-  validator = Validator(exp) if int(c.train.val_every) > 0 else None
-  if stop_after is None and int(c.train.stop_after) > 0:
-    stop_after = int(c.train.stop_after)
+
+
+def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
+           on_step: Callable[[int], None] | None = None):
+  """Train (or resume) in `workdir`; returns the final TrainState. The parts are `loop`'s.
+
+  `stop_after` ends the loop early at that global step (as a kill would), for resume
+  tests; `on_step(step)` runs after each step. Non-finite loss or gradients stop the run
+  (NonFiniteError) before anything of that state is saved, unless `on_nonfinite="skip"`.
+  """
+  c, t, writer = exp.config, exp.config.train, parallel.is_writer()
+  wd.check_config(c, workdir, writing=writer)
+  wd.check_split(exp.dataset, workdir, writing=writer)
+  mesh = parallel.make_mesh(c.mesh.data)
+  parallel.check_divides(int(t.batch_size), mesh)
+  sampler = make_sampler(exp)
+  run = run_length(c, sampler.steps_per_pass)
+  ckpt = Checkpointer(workdir, int(t.max_to_keep))
+  state, run_rng, start = _resume(exp, workdir, ckpt, make_optimizer(t, run))
+  state, run_rng = (jax.device_put(x, parallel.replicated(mesh)) for x in (state, run_rng))
+  _log_run(exp, state, sampler, run, mesh)
+  train_step = make_train_step(exp.model, t, run, loss=resolve_loss(c), mesh=mesh)
+  if stop_after is None and int(t.stop_after) > 0:
+    stop_after = int(t.stop_after)
   end = run.num_steps if stop_after is None else min(run.num_steps, stop_after)
-  log_every, ckpt_every = int(c.train.log_every), int(c.train.checkpoint_every)
-  mlog = MetricsLog(workdir, start, bool(c.train.tensorboard)) if parallel.is_writer() else None
-  meta_static = describe(exp)
-  t0, t1, s0, skipped = time.time(), None, start, 0
-  batches = sampler.iterate(start)
-  signals = _StopOnSignal()
-  watch = _FiniteWatch(skip=c.train.on_nonfinite == "skip")
+  saver = loop.Saver(ckpt, int(t.checkpoint_every), describe(exp),
+                     {"seed": int(c.seed), "steps_per_pass": sampler.steps_per_pass})
+  best = (loop.BestVal(Validator(exp), int(t.val_every),
+                       best_checkpointer(workdir) if tracks_best(t.select) else None, saver)
+          if int(t.val_every) > 0 else None)
+  progress = loop.Progress(int(t.log_every), run.num_steps,
+                           loop.MetricsLog(workdir, start, bool(t.tensorboard)) if writer else None,
+                           int(mesh.devices.size))
+  timing, watch, signals = loop.Timing(start), loop.FiniteWatch(t.on_nonfinite == "skip"), loop.StopOnSignal()
+  put = lambda b: parallel.put_batch(parallel.process_slice(b), mesh)  # noqa: E731
   try:
-    for step in range(start, end):
-      batch = parallel.put_batch(parallel.process_slice(next(batches)), mesh)
+    for done, batch in enumerate(loop.prefetch(itertools.islice(sampler.iterate(start), max(end - start, 0)), put),
+                               start + 1):
       state, m = train_step(state, batch, run_rng)
-      done = step + 1
-      if t1 is None:
-        jax.block_until_ready(m["loss"])
-        t1 = time.time()
-        logging.info("first step done in %.1fs (compilation included)", t1 - t0)
+      timing.after_step(m)
       watch.update(done, m)                   # device-side: no host sync per step
-      due_log = done % log_every == 0 or done == end
-      due_val = validator is not None and (done % int(c.train.val_every) == 0 or done == end)
-      due_save = done % ckpt_every == 0 or done == end
+      due_log, due_save = loop.itstime(done, progress.every, end), loop.itstime(done, saver.every, end)
+      due_val = best is not None and loop.itstime(done, best.every, end)
       if due_log or due_val or due_save or signals.received:
         watch.check(ckpt)                     # one sync: stops naming the first bad step
-        skipped = watch.skipped()
-      rec = None
-      if due_log:
-        mh = jax.device_get(m)
-        # Steps/s and ETA from the end of the first (compiling) step on, when there is one.
-        rate = ((done - s0 - 1) / max(time.time() - t1, 1e-9) if t1 is not None and done > s0 + 1
-                else (done - s0) / max(time.time() - t0, 1e-9))
-        rec = {"step": done, **{k: float(v) for k, v in mh.items()}, "steps_per_s": rate,
-               "skipped_total": skipped, "num_devices": int(mesh.devices.size)}
-        terms = "  ".join(f"{k[2:]} {float(v):.4f}" for k, v in sorted(mh.items()) if k.startswith("l_"))
-        logging.info("step %d/%d  loss %.4f (%s)  |g| %.3f  P %.3f  lr %.2e  %.2f steps/s  ETA %s%s",
-                     done, run.num_steps, rec["loss"], terms, rec["grad_norm"], rec["p_teacher"],
-                     rec["learning_rate"], rate, _fmt_time((run.num_steps - done) / max(rate, 1e-9)),
-                     f"  skipped {skipped}" if skipped else "")
-      if due_val:
-        val = validator(state.params)
-        rec = dict(rec or {"step": done}, val_error=val)
-        logging.info("step %d: val error %.4f (best %.4f)", done, val, min(val, best_val))
-        if val < best_val and np.isfinite(val):
-          best_val = val
-          best.save(done, state, run_rng, {**meta_static, "val_error": val,
-                                           "data": {"next_step": done, "seed": int(c.seed)}})
-      if rec is not None and mlog is not None:
-        mlog.write(rec)
+      rec = progress.record(done, m, timing.rate(done), watch.skipped()) if due_log else None
+      progress.write(best.run(done, state, run_rng, rec) if due_val else rec)
       if due_save:
-        if not _finite_tree(state.params):
-          raise NonFiniteError(f"step {done}: parameters are not finite; not saved")
-        ckpt.save(done, state, run_rng, {**meta_static,
-                                         "data": {"next_step": done, "seed": int(c.seed),
-                                                  "steps_per_pass": sampler.steps_per_pass}})
+        saver.save(done, state, run_rng)
       if on_step is not None:
         on_step(done)
       if signals.received:
-        break
-    if signals.received:
-      saved = ckpt.latest_step()
-      if saved != int(state.step) and _finite_tree(state.params):
-        saved = int(state.step)
-        ckpt.save(saved, state, run_rng, {**meta_static,
-                                          "data": {"next_step": saved, "seed": int(c.seed),
-                                                   "steps_per_pass": sampler.steps_per_pass}})
-      raise Interrupted(f"interrupted at step {int(state.step)}; saved step {saved}; run the same "
-                        f"command to resume", 128 + signals.received)
+        saver.on_interrupt(state, run_rng, signals.received)
   finally:
     signals.restore()
-    if mlog is not None:
-      mlog.close()
+    progress.close()
     ckpt.close()
-    if best is not None:
-      best.close()
-    if parallel.is_writer():
-      _add_train_time(workdir, time.time() - t0, int(state.step) - s0)
+    if best is not None and best.ckpt is not None:
+      best.ckpt.close()
+    if writer:
+      timing.record(workdir, int(state.step) - start)
   return state
-
-
-class _FiniteWatch:
-  """The non-finite policy without a host sync per step (docs/training.md "Non-finite").
-
-  Each step's loss and gradient norm update, on the device, the first step at which
-  either was non-finite (and, with `on_nonfinite="skip"`, the count of skipped
-  updates, which the step itself already dropped). `check` reads them: it runs
-  before every log line, validation and save, so a non-finite run stops naming the
-  first bad step before anything of it is written.
-  """
-
-  def __init__(self, skip: bool):
-    self.skip = skip
-    self.first_bad = jnp.zeros((), jnp.int32)
-    self.bad_loss = jnp.zeros((), jnp.float32)
-    self.bad_gnorm = jnp.zeros((), jnp.float32)
-    self.num_skipped = jnp.zeros((), jnp.int32)
-
-  @staticmethod
-  @jax.jit
-  def _update(first_bad, bad_loss, bad_gnorm, num_skipped, done, loss, gnorm, skipped):
-    new = (first_bad == 0) & ~(jnp.isfinite(loss) & jnp.isfinite(gnorm))
-    return (jnp.where(new, done, first_bad), jnp.where(new, loss, bad_loss),
-            jnp.where(new, gnorm, bad_gnorm), num_skipped + skipped)
-
-  def update(self, done: int, m: dict) -> None:
-    skipped = m["skipped"] if "skipped" in m else jnp.zeros((), jnp.int32)
-    self.first_bad, self.bad_loss, self.bad_gnorm, self.num_skipped = self._update(
-        self.first_bad, self.bad_loss, self.bad_gnorm, self.num_skipped,
-        jnp.asarray(done, jnp.int32), m["loss"].astype(jnp.float32),
-        m["grad_norm"].astype(jnp.float32), jnp.asarray(skipped, jnp.int32))
-
-  def skipped(self) -> int:
-    return int(self.num_skipped)
-
-  def check(self, ckpt) -> None:
-    bad = int(self.first_bad)
-    if bad and not self.skip:
-      raise NonFiniteError(
-          f"non-finite training at step {bad} (loss {float(self.bad_loss)}, |g| "
-          f"{float(self.bad_gnorm)}); nothing of this state was saved, the last good checkpoint "
-          f"is step {ckpt.latest_step()} in {ckpt.directory}. Lower train.learning_rate, set "
-          f"train.grad_clip, or train.on_nonfinite='skip'")
-
-
-class _StopOnSignal:
-  """SIGINT / SIGTERM set a flag (the loop finishes its step, saves, and stops) instead of
-  raising inside orbax or a jitted call; the previous handlers come back afterwards."""
-
-  def __init__(self):
-    import signal
-    import threading
-    self.received, self._old = 0, {}
-    if threading.current_thread() is threading.main_thread():
-      for sig in (signal.SIGINT, signal.SIGTERM):
-        self._old[sig] = signal.signal(sig, self._handle)
-
-  def _handle(self, signum, frame):
-    del frame
-    self.received = int(signum)
-
-  def restore(self) -> None:
-    import signal
-    for sig, h in self._old.items():
-      signal.signal(sig, h)
-    self._old = {}
-
-
-def _add_train_time(workdir: str, seconds: float, steps: int) -> None:
-  """WORKDIR/train_time.json: wall seconds and steps of training, summed over resumes."""
-  path = os.path.join(workdir, "train_time.json")
-  rec = {"seconds": 0.0, "steps": 0}
-  if os.path.exists(path):
-    try:
-      rec = io_util.read_json(path)
-    except ValueError:
-      pass
-  rec = {"seconds": float(rec["seconds"]) + seconds, "steps": int(rec["steps"]) + steps,
-         "machine": f"{jax.devices()[0].platform} x{jax.device_count()}, {os.cpu_count()} cpus"}
-  io_util.atomic_write_json(path, rec)
-
-
-def _restore_into(exp: Experiment, ck: Checkpointer, step: int | None = None):
-  c = exp.config
-  # Only the optimiser state's structure matters for the restore target.
-  state = create_train_state(exp.model, jax.random.PRNGKey(0), example_input(exp),
-                             make_optimizer(c.train, RunLength(1, 1)))
-  return ck.restore(state, jax.random.PRNGKey(0), step)
 
 
 def restore_params(exp: Experiment, workdir: str) -> tuple[Any, dict]:
   """Params of the checkpoint to score, and which: {"step", "selected_by"[, "val_error"]}."""
-  c = exp.config
-  ck = selected_checkpointer(workdir, c.train.select, int(c.train.max_to_keep))
-  state, _, meta = _restore_into(exp, ck)
-  info = {"step": int(state.step), "selected_by": c.train.select}
-  if c.train.select == "val":
-    info["val_error"] = meta.get("val_error")
-  ck.close()
-  return state.params, info
+  return restore_selected_params(workdir, exp.config.train.select,
+                                 param_shapes(exp.model, example_input(exp)))
 
 
 def released_params(exp: Experiment):
@@ -561,17 +368,14 @@ def _evaluate(exp: Experiment, workdir: str, params=None, checkpoint: dict | Non
 
 
 def train_and_evaluate(config, workdir: str) -> dict:
+  """Set up, train (unless the model has released weights), and score the checkpoint that
+  `train.select` chooses (`checkpoint.restore_selected_params`)."""
   exp = setup(config, workdir)
-  params, checkpoint = None, None
-  if is_trainable(config.model) and (rel := released_params(exp)) is not None:
-    params, checkpoint = rel
-  elif is_trainable(config.model):
+  if is_trainable(config.model) and released_params(exp) is None:
     t = time.time()
-    state = train(exp, workdir)
-    logging.info("training took %s", _fmt_time(time.time() - t))
-    if config.train.select == "last":
-      params, checkpoint = state.params, {"step": int(state.step), "selected_by": "last"}
-  res = evaluate(exp, workdir, params, checkpoint)
+    train(exp, workdir)
+    logging.info("training took %s", loop.fmt_time(time.time() - t))
+  res = evaluate(exp, workdir)
   if parallel.is_writer():
     print(report_markdown(res))
   return res

@@ -5,6 +5,9 @@ from typing import Mapping
 
 import jax.numpy as jnp
 
+# The weighted terms of eq. 9: `config.train.loss_weights` has one key per term (values there).
+LOSS_TERMS = ("kl", "pre", "recon", "smooth")
+
 
 def _sq(x):
   return jnp.sum(jnp.square(x), axis=-1)
@@ -40,7 +43,7 @@ def motion_loss(out: Mapping[str, jnp.ndarray], frames: jnp.ndarray, num_cond: i
   terms["l_smooth"] = jnp.mean(_sq((x_next - x_last) - (pred - last_hat)))
   terms["l_kl"] = jnp.mean(out["kl"]) if "kl" in out else zero
   total = (weights["kl"] * terms["l_kl"] + weights["pre"] * terms["l_pre"]
-           + weights["recon"] * terms["l_recon"] + weights["smooth"] * terms["l_smooth"])
+           + weights["recon"] * terms["l_recon"] + weights["smooth"] * terms["l_smooth"])  # eq. 9
   return total, terms
 
 

@@ -136,3 +136,60 @@ def animation_gif(path: str, past: np.ndarray, gt: np.ndarray, preds: Mapping[st
   with io_util.atomic_output(path) as tmp:
     anim.save(tmp, writer=PillowWriter(fps=max(1, int(round(fps)))), dpi=100)
   plt.close(fig)
+
+
+def fan_plot(path: str, ws, arrays: Mapping[str, np.ndarray], col: int, joint_name: str) -> bool:
+  """PNG of window 0's sampled futures of one frame column; False without matplotlib."""
+  try:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+  except ImportError:
+    from absl import logging
+    logging.warning("matplotlib not installed: no %s", path)
+    return False
+  raw, gt, det = arrays["samples"], arrays["ground_truth"], arrays["deterministic"]
+  t_past, t_fut = np.arange(-ws.past + 1, 1), np.arange(1, ws.horizon + 1)
+  fig, ax = plt.subplots(figsize=(6, 3.5))
+  ax.plot(t_past, ws.windows[0, :ws.past, col], "k-", label="past")
+  ax.plot(t_fut, gt[0, :, col], "k:", label="ground truth")
+  for k in range(len(raw)):
+    ax.plot(t_fut, raw[k, 0, :, col], "-", color="tab:blue", alpha=0.35, lw=1)
+  ax.plot(t_fut, det[0, :, col], "-", color="tab:red", label="deterministic (mixture mean)")
+  ax.set_xlabel("frame")
+  ax.set_ylabel(f"exp-map component, joint {joint_name}")
+  ax.set_title(f"{len(raw)} sampled futures ({ws.label_names[ws.labels[0]]})")
+  ax.legend(fontsize=7)
+  fig.tight_layout()
+  io_util.atomic_savefig(fig, path, dpi=120)
+  plt.close(fig)
+  return True
+
+
+def window_figures(stem: str, ds, ws, base: np.ndarray, preds: Mapping[str, np.ndarray], title: str,
+                   gif_past: int = 10) -> dict:
+  """STEM.png (poses at the scored horizons) and STEM.gif of one window and the models'
+  predictions of it; returns the record the plot main writes as STEM.json.
+
+  `base`: (1, past + horizon, D) raw frames of the window in `ds`'s layout without its
+  one-hot; `preds`: name -> (horizon, D) raw predicted frames in the same layout.
+  """
+  import os
+  from stylepred_jax import metrics
+  root = ds.layout.joint_names[0]
+  past_pts, bones = skeleton_points(ds.to_motion, base[0, :ws.past], root)
+  gt_pts, _ = skeleton_points(ds.to_motion, base[0, ws.past:], root)
+  pred_pts = {k: skeleton_points(ds.to_motion, v, root)[0] for k, v in preds.items()}
+  hms, frames = metrics.scored_horizons(ws.fps, ws.horizon)
+  frames = list(frames)
+  os.makedirs(os.path.dirname(stem) or ".", exist_ok=True)
+  pose_strip(stem + ".png", gt_pts, pred_pts, bones, frames, [f"{h} ms" for h in hms], title)
+  k = min(max(gif_past, 1), ws.past)
+  animation_gif(stem + ".gif", past_pts[-k:], gt_pts, pred_pts, bones, ws.fps, title)
+  err = {n: np.asarray(metrics.euler_error(v[None], base[:, ws.past:], ds.layout, ws.wrap_euler)
+                       )[0, frames].tolist() for n, v in preds.items()}
+  return {"set": ws.name, "fps": ws.fps, "horizons_ms": hms, "horizon_frames": frames,
+          "units": "dataset units (synthetic m, Human3.6M mm, BVH as the file), y up",
+          "bones": [list(b) for b in bones], "euler_error_rad": err,
+          "past": np.round(past_pts, 4).tolist(), "ground_truth": np.round(gt_pts, 4).tolist(),
+          "predictions": {n: np.round(v, 4).tolist() for n, v in pred_pts.items()}}

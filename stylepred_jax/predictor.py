@@ -13,19 +13,17 @@ import dataclasses
 from typing import Any
 
 import flax.linen as nn
-import jax
 import jax.numpy as jnp
 import ml_collections
 import numpy as np
 
-from stylepred_jax.checkpoint import Checkpointer, selected_checkpointer
+from stylepred_jax.checkpoint import Checkpointer, restore_selected_params
 from stylepred_jax.data.pipeline import Normalizer
 from stylepred_jax.layout import FrameLayout
-from stylepred_jax.models import build_model
+from stylepred_jax.models import build_model, example_input, param_shapes
 from stylepred_jax.plugins import load_imports
 from stylepred_jax.workdir import with_defaults
 from stylepred_jax.rollout import make_predict_fn
-from stylepred_jax.train_step import RunLength, create_train_state, make_optimizer
 
 
 @dataclasses.dataclass
@@ -66,26 +64,24 @@ class Predictor:
 
 def load(workdir: str, which: str = "selected") -> Predictor:
   """The predictor of a workdir: the checkpoint its evaluation scores (`which="selected"`:
-  the best val checkpoint when `train.select = "val"`, else the latest), or `"latest"`."""
+  the best val checkpoint when `train.select = "val"`, else the latest), or `"latest"`.
+  Only the params are read (no optimiser state, no optimiser to build)."""
   ck = Checkpointer(workdir)
-  if ck.latest_step() is None:
-    raise FileNotFoundError(f"no checkpoint under {ck.directory}")
-  meta = ck.read_meta()
+  try:
+    if ck.latest_step() is None:
+      raise FileNotFoundError(f"no checkpoint under {ck.directory}")
+    meta = ck.read_meta()
+  finally:
+    ck.close()
   if "normalizer" not in meta:
     raise ValueError(f"{ck.directory}: checkpoint metadata has no normaliser (written by an "
                      f"older version); retrain, or evaluate with the dataset")
   config = with_defaults(meta["config"])
   load_imports(config)                       # a user model registered by a module of the run
-  if which == "selected" and config.train.select == "val":
-    ck.close()
-    ck = selected_checkpointer(workdir, "val")
   model_layout = FrameLayout.from_dict(meta["model_layout"])
   model = build_model(config.model, model_layout)
-  example = jnp.zeros((1, model.num_cond, model_layout.dim), jnp.float32)
-  state = create_train_state(model, jax.random.PRNGKey(0), example,
-                             make_optimizer(config.train, RunLength(1, 1)))
-  state, _, _ = ck.restore(state, jax.random.PRNGKey(0))
-  ck.close()
-  return Predictor(model, state.params, Normalizer.from_state_dict(meta["normalizer"]),
-                   FrameLayout.from_dict(meta["layout"]), model_layout, config, int(state.step),
+  params, info = restore_selected_params(workdir, config.train.select,
+                                         param_shapes(model, example_input(model, model_layout)), which)
+  return Predictor(model, params, Normalizer.from_state_dict(meta["normalizer"]),
+                   FrameLayout.from_dict(meta["layout"]), model_layout, config, info["step"],
                    tuple(meta["dataset"]["label_names"]))

@@ -61,6 +61,28 @@ def _window_feed(window, frame):
   return jnp.concatenate([window[:, 1:], frame[:, None].astype(window.dtype)], axis=1)
 
 
+def _model_fns(model: nn.Module, variables, seed_frames, train: bool):
+  """(initial carry, step(carry, rng) -> (pred, carry, aux), feed(carry, frame) -> carry):
+  a `stateful` model's own methods, or a window model's sliding window."""
+  stateful = getattr(model, "stateful", False)
+
+  def step(carry, r):
+    rngs = {"latent": r} if train else None
+    if stateful:
+      return model.apply(variables, carry, train=train, rngs=rngs, method="step")
+    out = model.apply(variables, carry, train=train, rngs=rngs)
+    return out["pred"], carry, dict(out, last=carry[:, -1])
+
+  def feed(carry, frame):
+    if stateful:
+      return model.apply(variables, carry, frame, method="feed")
+    return _window_feed(carry, frame)
+
+  carry = (model.apply(variables, seed_frames, method="init_carry") if stateful
+           else _window_init(model, seed_frames))
+  return carry, step, feed
+
+
 def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
             train: bool = False, rng: jax.Array | None = None,
             teacher: jnp.ndarray | None = None, teacher_mask: jnp.ndarray | None = None,
@@ -85,26 +107,7 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
   if seed_frames.shape[1] < model.num_cond:
     raise ValueError(f"rollout needs {model.num_cond} seed frames, got {seed_frames.shape[1]}")
   b, _, d = seed_frames.shape
-  variables = {"params": params}
-  stateful = getattr(model, "stateful", False)
-
-  if stateful:
-    carry = model.apply(variables, seed_frames, method="init_carry")
-  else:
-    carry = _window_init(model, seed_frames)
-
-  def step(carry, r):
-    rngs = {"latent": r} if train else None
-    if stateful:
-      return model.apply(variables, carry, train=train, rngs=rngs, method="step")
-    out = model.apply(variables, carry, train=train, rngs=rngs)
-    return out["pred"], carry, dict(out, last=carry[:, -1])
-
-  def feed(carry, frame):
-    if stateful:
-      return model.apply(variables, carry, frame, method="feed")
-    return _window_feed(carry, frame)
-
+  carry, step, feed = _model_fns(model, {"params": params}, seed_frames, train)
   rng = jax.random.PRNGKey(0) if rng is None else rng
   xs = {"rng": jax.random.split(rng, horizon)}
   if teacher is not None:

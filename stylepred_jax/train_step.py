@@ -10,7 +10,8 @@ import jax.numpy as jnp
 import optax
 from flax.training import train_state
 
-from stylepred_jax.losses import joint_position_loss, motion_loss, mse_loss
+from stylepred_jax.losses import LOSS_TERMS, joint_position_loss, motion_loss, mse_loss
+from stylepred_jax.models.registry import init_params
 from stylepred_jax.rollout import rollout
 
 
@@ -91,58 +92,70 @@ def teacher_probability(step, tcfg, run: RunLength):
 
 def create_train_state(model: nn.Module, rng: jax.Array, example_frames: jnp.ndarray,
                        tx: optax.GradientTransformation) -> train_state.TrainState:
-  params = model.init({"params": rng, "latent": rng}, example_frames, train=False)["params"]
+  params = init_params(model, rng, example_frames)
   state = train_state.TrainState.create(apply_fn=model.apply, params=params, tx=tx)
   # A concrete int32 step (not a weakly-typed Python int), so that the state
   # returned by the first train_step has the same type and nothing retraces.
   return state.replace(step=jnp.asarray(0, jnp.int32))
 
 
+def make_loss_fn(model: nn.Module, tcfg, loss: str = "paper") -> Callable:
+  """`loss_fn(params, frames, mask, mask_rng, model_rng) -> (value, terms)` of one batch.
+
+  "paper": eq. 9-10 on the K-step scheduled-sampling unroll (the shared
+  `rollout` scan, teacher frames where `mask`); "mse": Martinez's loss on the
+  same unroll; "joint_position": a chunk model's (siMLPe) one call and loss.
+  """
+  if loss not in ("paper", "mse", "joint_position"):
+    raise ValueError(f"config.train.loss={loss!r}; expected 'paper', 'mse' or 'joint_position'")
+  n = model.num_cond
+  weights = {k: float(tcfg.loss_weights[k]) for k in LOSS_TERMS}
+
+  def loss_fn(params, frames, mask, mask_rng, model_rng):
+    b, k = mask.shape
+    if loss == "joint_position":
+      if k != int(model.chunk):
+        raise ValueError(f"config.train.unroll={k}: a chunk model trains on its chunk of "
+                         f"{model.chunk} frames; set train.unroll={model.chunk}")
+      flip = jax.random.bernoulli(mask_rng, 0.5 if tcfg.augment_reverse else 0.0, (b,))
+      f = jnp.where(flip[:, None, None], frames[:, ::-1], frames)
+      pred = model.apply({"params": params}, f[:, :n], train=True)["pred"]
+      return joint_position_loss(pred, f[:, n:n + pred.shape[1]])
+    preds, out = rollout(model, params, frames[:, :n], k, train=True, rng=model_rng,
+                         teacher=frames[:, n:], teacher_mask=mask,
+                         stop_feedback_grad=not tcfg.backprop_through_feedback)
+    if loss == "mse":
+      return mse_loss(preds, frames[:, n:])
+    return motion_loss(dict(out, pred=preds), frames, n, weights)
+
+  return loss_fn
+
+
 def make_train_step(model: nn.Module, tcfg, run: RunLength, loss: str = "paper",
                     mesh=None) -> Callable:
   """`train_step(state, batch, rng) -> (state, metrics)`, jitted, state donated.
 
-  The K-step scheduled-sampling unroll is the shared `rollout` scan; `rng` is
-  the run's base key, folded with the step so a resumed run draws the same
-  numbers as an uninterrupted one. `loss`: "paper" (eq. 9-10) or "mse".
+  `rng` is the run's base key, folded with the step so a resumed run draws
+  the same numbers as an uninterrupted one; the loss is `make_loss_fn`'s.
   With `tcfg.on_nonfinite == "skip"` a non-finite loss or gradient leaves the
   state unchanged (`jnp.where`, inside the step) and `metrics["skipped"]` is 1.
   With a `mesh` (`stylepred_jax.parallel`) the same function is jitted with the
   state replicated and the batch sharded over the "data" axis.
   """
   n = model.num_cond
-  weights = {k: float(tcfg.loss_weights[k]) for k in ("kl", "pre", "recon", "smooth")}
+  loss_fn = make_loss_fn(model, tcfg, loss)
   schedule = learning_rate_schedule(tcfg, run)
   skip = tcfg.on_nonfinite == "skip"
-  if loss not in ("paper", "mse", "joint_position"):
-    raise ValueError(f"config.train.loss={loss!r}; expected 'paper', 'mse' or 'joint_position'")
 
   def train_step(state: train_state.TrainState, batch: dict[str, Any], rng: jax.Array):
     frames = batch["frames"]
     b, length, _ = frames.shape
-    k = length - n
     rng = jax.random.fold_in(rng, state.step)
     mask_rng, model_rng = jax.random.split(rng)
     p_teacher = teacher_probability(state.step, tcfg, run)
-    mask = jax.random.bernoulli(mask_rng, p_teacher, (b, k))
-
-    def loss_fn(params):
-      if loss == "joint_position":        # a chunk model (siMLPe): one call, its own loss
-        if k != int(model.chunk):
-          raise ValueError(f"config.train.unroll={k}: a chunk model trains on its chunk of "
-                           f"{model.chunk} frames; set train.unroll={model.chunk}")
-        flip = jax.random.bernoulli(mask_rng, 0.5 if tcfg.augment_reverse else 0.0, (b,))
-        f = jnp.where(flip[:, None, None], frames[:, ::-1], frames)
-        pred = model.apply({"params": params}, f[:, :n], train=True)["pred"]
-        return joint_position_loss(pred, f[:, n:n + pred.shape[1]])
-      preds, out = rollout(model, params, frames[:, :n], k, train=True, rng=model_rng,
-                           teacher=frames[:, n:], teacher_mask=mask,
-                           stop_feedback_grad=not tcfg.backprop_through_feedback)
-      if loss == "mse":
-        return mse_loss(preds, frames[:, n:])
-      return motion_loss(dict(out, pred=preds), frames, n, weights)
-
-    (value, terms), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
+    mask = jax.random.bernoulli(mask_rng, p_teacher, (b, length - n))
+    (value, terms), grads = jax.value_and_grad(loss_fn, has_aux=True)(
+        state.params, frames, mask, mask_rng, model_rng)
     grad_norm = optax.tree.norm(grads)
     new_state = state.apply_gradients(grads=grads)
     metrics = dict(terms, loss=value, grad_norm=grad_norm, learning_rate=schedule(state.step),

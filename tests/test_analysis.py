@@ -43,3 +43,22 @@ def test_style_separation_measures_on_features_not_embedding():
   assert d["knn_accuracy"]["excludes_zero"] and d["n_clusters"] == 12
   same = style_space.paired(pg, pg, groups)
   assert same["silhouette"]["mean"] == 0 and not same["knn_accuracy"]["excludes_zero"]
+
+
+def test_table1_orders_sets_by_spread_and_reports_its_sensitivity():
+  """`analysis.table1` on synthetic motion: one style < stylized walking < all styles."""
+  from stylepred_jax.data import synthetic
+  import ml_collections
+  cfg = ml_collections.ConfigDict(dict(seed=0, clips_per_style=3, min_frames=150, max_frames=160,
+                                       fps=25.0, split_seed=0, styles=()))
+  ds = synthetic.build(cfg)
+  clips, labels = ds.clips["train"], ds.labels["train"]
+  data = analysis.Table1Data(clips, labels, 0, ds.layout,
+                             [c for c, l in zip(clips, labels) if l in (0, 1)], ds.layout)
+  out = analysis.table1(data, "style 0", num=12, length=60, repeats=3, seed=0)
+  rows = out["rows"]
+  assert rows["h36m_single_action"]["mean"] < rows["h36m_all_actions"]["mean"]
+  assert set(out["sensitivity"]) == {"h36m_single_action", "h36m_all_actions", "stylized_walking"}
+  assert "euler, |FFT|^2, 25 Hz" in out["sensitivity"]["stylized_walking"]
+  md = analysis.table1_markdown(out)
+  assert md.startswith("| set | NPSS (here) | paper |") and "Sensitivity" in md

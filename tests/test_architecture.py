@@ -8,12 +8,12 @@ ROOT = pathlib.Path(__file__).resolve().parents[1] / "stylepred_jax"
 # Lowest first; a module may import its own layer and the ones below (docs/architecture.md).
 LAYERS = [
     ("base", ("errors", "io_util", "log_util", "layout", "rotations", "plugins", "parallel",
-              "configs", "workdir")),
+              "configs", "workdir", "registry")),
     ("metrics", ("metrics", "losses")),
     ("data", ("data",)),
     ("models", ("models", "rollout", "train_step", "checkpoint")),
     ("evaluation", ("evaluation",)),
-    ("experiment", ("config_check", "experiment", "predictor")),
+    ("experiment", ("config_check", "loop", "experiment", "predictor")),
     ("applications", ("compare", "export", "presets", "plotting", "sample", "style_space", "analysis")),
     ("cli", ("cli", "")),                      # "" = the package itself (stylepred_jax/__init__.py)
 ]
@@ -86,3 +86,34 @@ def test_no_import_circles():
     if v not in index:
       visit(v)
   assert not cycles, cycles
+
+
+def test_no_function_is_over_60_lines():
+  long = []
+  for p in sorted(ROOT.rglob("*.py")):
+    for node in ast.walk(ast.parse(p.read_text())):
+      if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+        n = node.end_lineno - node.lineno + 1
+        if n > 60:
+          long.append(f"{p.relative_to(ROOT.parent)}:{node.lineno} {node.name}: {n} lines")
+  assert not long, "\n".join(long)
+
+
+def test_mains_are_thin():
+  """Every experiments/*.py is argument parsing plus one library call: <= 60 code lines."""
+  thick = []
+  for p in sorted((ROOT.parent / "experiments").glob("*.py")):
+    code = [l for l in p.read_text().splitlines() if l.strip() and not l.strip().startswith("#")]
+    if len(code) > 60:
+      thick.append(f"{p.name}: {len(code)} code lines")
+  assert not thick, thick
+
+
+def test_checkpoint_choice_lives_in_one_module():
+  """The best-val directory's name and the values of train.select are spelled in checkpoint.py only."""
+  spelled = sorted(str(p.relative_to(ROOT.parent)) for p in ROOT.rglob("*.py")
+                   if '"checkpoints_best"' in p.read_text() or "'checkpoints_best'" in p.read_text())
+  assert spelled == ["stylepred_jax/checkpoint.py"], spelled
+  tests = sorted(str(p.relative_to(ROOT.parent)) for p in ROOT.rglob("*.py")
+                 if "select ==" in p.read_text() or "select !=" in p.read_text())
+  assert tests == ["stylepred_jax/checkpoint.py"], tests

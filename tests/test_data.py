@@ -102,3 +102,22 @@ def test_layout_validation_and_dict_roundtrip():
   with pytest.raises(ValueError, match="assigned twice"):
     FrameLayout(dim=6, root_pos=(0, 1, 2), root_vel=(3, 4, 5), rot_columns=((0, 1, 2),),
                 joint_names=("j",), scored_joints=())
+
+
+def test_label_one_hot_is_one_transform_applied_and_removed_once():
+  from stylepred_jax.data.pipeline import (MotionDataset, append_one_hot, strip_one_hot,
+                                           with_label_one_hot)
+  from stylepred_jax.layout import FrameLayout
+  lay = FrameLayout(dim=4, root_pos=(-1, -1, -1), root_vel=(-1, -1, -1), rot_columns=((1, 2, 3),),
+                    joint_names=("root",), scored_joints=(0,))
+  clips = [np.random.default_rng(i).normal(size=(5, 4)).astype(np.float32) for i in range(3)]
+  ds = MotionDataset("t", lay, 25.0, ("a", "b", "c"), {"train": clips, "val": [], "test": []},
+                     {"train": [2, 0, 1], "val": [], "test": []}, {"train": ["x", "y", "z"], "val": [], "test": []})
+  oh = with_label_one_hot(ds)
+  assert oh.layout.dim == 7 and oh.raw_columns == (4, 5, 6) and oh.label_one_hot
+  for c, lab, x in zip(oh.clips["train"], ds.labels["train"], clips):
+    np.testing.assert_array_equal(c[:, 4:], np.eye(3, dtype=np.float32)[np.full(5, lab)])
+    np.testing.assert_array_equal(strip_one_hot(c, oh), x)
+  np.testing.assert_array_equal(strip_one_hot(clips[0], ds), clips[0])      # none to strip
+  w = np.stack(clips)                                                        # (3, 5, 4), one label each
+  np.testing.assert_array_equal(append_one_hot(w, np.array([2, 0, 1]), 3), np.stack(oh.clips["train"]))

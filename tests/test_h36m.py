@@ -82,6 +82,28 @@ def test_srnn_test_windows(h36m_root, h36m_cache):
 
 
 @pytest.mark.data
+def test_srnn_windows_from_the_dataset_equal_the_windows_read_from_the_files(h36m_root, h36m_cache):
+  """The protocol cuts its windows from the dataset it is given; they are the files' windows
+  bit for bit (root velocity from the window alone), one-hot columns carried along."""
+  import ml_collections
+  from stylepred_jax.data.pipeline import with_label_one_hot
+  cfg = ml_collections.ConfigDict(dict(root=str(h36m_root), actions=("walking", "eating"),
+                                       cache_dir=h36m_cache, train_subjects=(5,), val_subjects=(),
+                                       test_subjects=(5,)))
+  ds = h36m.build(cfg)
+  for a in ("walking", "eating"):
+    files = h36m.srnn_test_windows(h36m_root, a, num=16, cache_dir=h36m_cache)
+    got, sub = h36m.srnn_windows(ds, a, num=16)
+    np.testing.assert_array_equal(got, np.stack([h36m.with_root_velocity(x) for x in files]))
+    assert list(sub) == [1, 2] * 8
+  oh, _ = h36m.srnn_windows(with_label_one_hot(ds), "eating", num=16)
+  np.testing.assert_array_equal(oh[..., :102], got)
+  np.testing.assert_array_equal(oh[..., 102:], np.tile([0.0, 1.0], (16, 75, 1)))
+  with pytest.raises(h36m.H36MFileError, match=r"S5/smoking_1, S5/smoking_2 not among"):
+    h36m.srnn_windows(ds, "smoking")
+
+
+@pytest.mark.data
 def test_zero_velocity_reproduces_published_numbers(h36m_root, h36m_cache, tmp_path):
   """The whole evaluation chain (load, 25 Hz, seeds, conversion, scoring) against the published row (docs/protocols.md)."""
   import json

@@ -52,6 +52,51 @@ def test_load_predicts_what_evaluate_scored(smoke, tmp_path):
     p.predict(np.zeros((2, 5, 50)), 3)
 
 
+def test_load_restores_params_only_with_no_optimiser(smoke, tmp_path, monkeypatch):
+  """Inference reads the params alone: no optimiser is built, none of its state is read."""
+  import jax
+  from stylepred_jax import checkpoint, train_step
+  wd = str(tmp_path / "w")
+  exp = experiment.setup(smoke)
+  state = experiment.train(exp, wd)
+
+  def no_optimiser(*a, **k):
+    raise AssertionError("an optimiser was built to load params")
+  monkeypatch.setattr(train_step, "make_optimizer", no_optimiser)
+  monkeypatch.setattr(train_step, "create_train_state", no_optimiser)
+  p = stylepred_jax.load(wd)
+  for a, b in zip(jax.tree_util.tree_leaves(p.params), jax.tree_util.tree_leaves(state.params)):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+  params, info = experiment.restore_params(exp, wd)
+  assert info == {"step": smoke.train.num_steps, "selected_by": "last"}
+  assert jax.tree_util.tree_structure(params) == jax.tree_util.tree_structure(state.params)
+  wrong = jax.tree_util.tree_map(lambda x: jax.ShapeDtypeStruct(x.shape + (2,), x.dtype), params)
+  with pytest.raises(stylepred_jax.errors.ConfigError, match="params do not fit"):
+    checkpoint.restore_selected_params(wd, "last", wrong)
+
+
+def test_models_are_built_from_their_config_block():
+  """A module's fields are its config block's keys, and every default is the config's."""
+  from stylepred_jax.configs.base import get_base_config
+  from stylepred_jax.models import registry
+  from stylepred_jax.models.rnn_baselines import TPRNN, Seq2Seq
+  from stylepred_jax.models.simlpe import SiMLPe
+  from stylepred_jax.models.stylepred import StylePred
+  m = get_base_config().model
+  blocks = {StylePred: m, Seq2Seq: m.seq2seq, TPRNN: m.tprnn, SiMLPe: m.simlpe}
+  runtime = {"layout", "num_cond", "stateful", "sample_temperature", "space"}   # set by code, not config
+  for cls, block in blocks.items():
+    fields = set(registry.module_fields(cls)) - runtime
+    assert fields <= set(block), (cls.__name__, fields - set(block))
+    for f in fields:
+      default = next(x.default for x in __import__("dataclasses").fields(cls) if x.name == f)
+      assert default == block[f], (cls.__name__, f)
+  from stylepred_jax.configs import synthetic
+  lay = experiment.setup(synthetic.get_config()).layout
+  built = registry.build_model(m, lay)
+  assert built.lstm_hidden == m.lstm_hidden and built.fc_hidden == tuple(m.fc_hidden)
+
+
 class _Damped(nn.Module):
   layout: object
   num_cond: int = 2

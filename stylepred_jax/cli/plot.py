@@ -17,8 +17,8 @@ import numpy as np
 from absl import flags, logging
 
 from stylepred_jax.cli._common import FLAGS, define_config, run_main
-from stylepred_jax import io_util, metrics, plotting
-from stylepred_jax.data.pipeline import append_one_hot
+from stylepred_jax import io_util, plotting
+from stylepred_jax.data.pipeline import append_one_hot, strip_one_hot
 from stylepred_jax.errors import ConfigError
 from stylepred_jax.evaluation import get_protocol
 from stylepred_jax.experiment import setup
@@ -80,7 +80,7 @@ def _body():
     raise ConfigError(f"config.data.name={config.data.name!r}: the dataset has no kinematic tree")
   ws, label, i = _window(exp, config)
   window = ws.windows[i:i + 1]
-  base = window[..., :ds.layout.dim - (len(ds.label_names) if ds.label_one_hot else 0)]
+  base = strip_one_hot(window, ds)
   data_keys = _data_keys(config)
   preds = {}
   for name, d, p in zip(names, dirs, loaded):
@@ -92,30 +92,16 @@ def _body():
     x = append_one_hot(base, int(ws.labels[i]), len(ws.label_names)) \
         if p.config.data.label_one_hot else base
     preds[name] = p.predict(x[:, :ws.past], ws.horizon)[0, :, :base.shape[-1]]
-  root = ds.layout.joint_names[0]
-  past_pts, bones = plotting.skeleton_points(ds.to_motion, base[0, :ws.past], root)
-  gt_pts, _ = plotting.skeleton_points(ds.to_motion, base[0, ws.past:], root)
-  pred_pts = {k: plotting.skeleton_points(ds.to_motion, v, root)[0] for k, v in preds.items()}
-  hms, frames = metrics.scored_horizons(ws.fps, ws.horizon)
-  frames = list(frames)
   out = _OUT.value or os.path.join(FLAGS.workdir, "plots")
-  os.makedirs(out, exist_ok=True)
   stem = os.path.join(out, f"{ws.name}_{label}_{_INDEX.value:03d}")
-  title = f"{config.data.name} {ws.name}, {label} #{_INDEX.value}"
-  plotting.pose_strip(stem + ".png", gt_pts, pred_pts, bones, frames, [f"{h} ms" for h in hms], title)
-  k = min(max(_GIF_PAST.value, 1), ws.past)
-  plotting.animation_gif(stem + ".gif", past_pts[-k:], gt_pts, pred_pts, bones, ws.fps, title)
-  err = {n: np.asarray(metrics.euler_error(v[None], base[:, ws.past:], ds.layout, ws.wrap_euler)
-                       )[0, frames].tolist() for n, v in preds.items()}
-  io_util.atomic_write_json(stem + ".json", {
-      "dataset": config.data.name, "set": ws.name, "label": label, "index": _INDEX.value,
-      "fps": ws.fps, "horizons_ms": hms, "horizon_frames": frames, "workdirs": dict(zip(names, dirs)),
-      "units": "dataset units (synthetic m, Human3.6M mm, BVH as the file), y up",
-      "bones": [list(b) for b in bones], "euler_error_rad": err,
-      "past": np.round(past_pts, 4).tolist(), "ground_truth": np.round(gt_pts, 4).tolist(),
-      "predictions": {n: np.round(v, 4).tolist() for n, v in pred_pts.items()}})
+  rec = plotting.window_figures(stem, ds, ws, base, preds, f"{config.data.name} {ws.name}, {label} "
+                                f"#{_INDEX.value}", _GIF_PAST.value)
+  rec.update({"dataset": config.data.name, "label": label, "index": _INDEX.value,
+              "workdirs": dict(zip(names, dirs))})
+  io_util.atomic_write_json(stem + ".json", rec)
   logging.info("wrote %s.{png,gif,json}", stem)
-  print(f"wrote {stem}.png, .gif, .json; Euler error (rad) at {hms} ms: {err}")
+  print(f"wrote {stem}.png, .gif, .json; Euler error (rad) at {rec['horizons_ms']} ms: "
+        f"{rec['euler_error_rad']}")
 
 
 def main() -> None:

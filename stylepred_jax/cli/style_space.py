@@ -11,7 +11,6 @@ ablation), and DIR/style_space.csv (the embedding, to re-plot).
 import io
 import os
 
-import numpy as np
 from absl import flags, logging
 
 from stylepred_jax.cli._common import FLAGS, define_config, run_main

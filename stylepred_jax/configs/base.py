@@ -17,21 +17,34 @@ def get_base_config() -> ml_collections.ConfigDict:
   c.compile_cache_dir = ""        # JAX's persistent compilation cache: "" = ~/.cache/stylepred_jax/jax_cache; "none" = off
   c.allow_config_change = False   # True: a rerun may change train.* keys (not model/data) vs config.json
 
-  c.data = ml_collections.ConfigDict()
-  c.data.name = "synthetic"       # dataset registry name (stylepred_jax/data/registry.py)
-  c.data.min_std = 1e-4           # dims with train std below this are dropped (docs/data.md)
-  c.data.label_one_hot = False    # append the raw 0/1 action/style one-hot to every frame (Martinez "sup.")
-  c.data.root_velocity = True     # False: the model does not see the root-velocity columns (RNN baselines)
-  c.data.require_all = False      # True: a missing expected file is an error, not a warning
-  c.data.on_bad_file = "error"    # error | skip: a malformed file stops the run, or is listed (log, results.json) and left out
-  c.data.layout = ml_collections.ConfigDict()
-  c.data.layout.dim = config_dict.placeholder(int)         # optional check against the data
-  c.data.layout.num_joints = config_dict.placeholder(int)
+  c.data = data_defaults()
+  c.model = model_defaults()
+  c.train = train_defaults()
+  c.mesh = ml_collections.ConfigDict()
+  c.mesh.data = 0                 # devices on the data axis; 0: all local devices (docs/scaling.md)
+  c.eval = eval_defaults()
+  return c
 
-  m = c.model = ml_collections.ConfigDict()
-  m.name = "stylepred"            # model registry name: stylepred | seq2seq | tprnn | simlpe | zero_velocity | constant_velocity
+
+def data_defaults() -> ml_collections.ConfigDict:
+  """`config.data`: what every dataset reads; each dataset config adds its own keys."""
+  d = ml_collections.ConfigDict()
+  d.name = "synthetic"            # dataset registry name (stylepred_jax/data/registry.py)
+  d.min_std = 1e-4                # dims with train std below this are dropped (docs/data.md)
+  d.label_one_hot = False         # append the raw 0/1 action/style one-hot to every frame (Martinez "sup.")
+  d.root_velocity = True          # False: the model does not see the root-velocity columns (RNN baselines)
+  d.require_all = False           # True: a missing expected file is an error, not a warning
+  d.on_bad_file = "error"         # error | skip: a malformed file stops the run, or is listed (log, results.json) and left out
+  d.layout = ml_collections.ConfigDict()
+  d.layout.dim = config_dict.placeholder(int)         # optional check against the data
+  d.layout.num_joints = config_dict.placeholder(int)
+  return d
+
+
+def stylepred_defaults() -> ml_collections.ConfigDict:
+  """The paper's model: the fields of `models.stylepred.StylePred`, at the top of `config.model`."""
+  m = ml_collections.ConfigDict()
   m.num_cond = 5                  # N conditioning frames the model sees
-  # The paper's model (stylepred):
   m.style_encoder = True          # False: the paper's "w/o SE" ablation
   m.encoder = "transformer"       # transformer | fc   (Fig. 4 ablation)
   m.latent = "gmm"                # gmm | gaussian     (Fig. 4 ablation)
@@ -50,14 +63,25 @@ def get_base_config() -> ml_collections.ConfigDict:
   m.recon_hidden = (288, 512)
   m.pred_init_scale = 1e-2        # last prediction layer's init scale (starts near zero-velocity)
   m.kernels = "fast"              # fast (models/kernels.py) | plain (generic Flax); same params
+  return m
+
+
+def model_defaults() -> ml_collections.ConfigDict:
+  """`config.model`: the registry name, the paper's model's keys, and one block per baseline."""
+  m = ml_collections.ConfigDict()
+  m.name = "stylepred"            # model registry name: stylepred | seq2seq | tprnn | simlpe | zero_velocity | constant_velocity
+  m.update(stylepred_defaults())
   # Baselines (docs/baselines.md), each reading its own block:
   m.seq2seq = ml_collections.ConfigDict(dict(hidden=1024))            # GRU width
   m.tprnn = ml_collections.ConfigDict(dict(hidden=1024, alpha=0.3))   # LSTM width, LeakyReLU slope
   # siMLPe (Guo et al. 2023), H3.6M 3D protocol only; weights: the authors' released .npz
   m.simlpe = ml_collections.ConfigDict(dict(weights="", seq_len=50, dim=66, num_layers=48, chunk=10,
                                          outer_residual=False))   # True: the authors' later code
+  return m
 
-  t = c.train = ml_collections.ConfigDict()
+
+def train_defaults() -> ml_collections.ConfigDict:
+  t = ml_collections.ConfigDict()
   t.batch_size = 32
   t.unroll = 10                   # K unrolled (scheduled-sampling) steps per training window
   t.num_epochs = 150              # epochs of the run: lr and P schedules count these
@@ -87,11 +111,11 @@ def get_base_config() -> ml_collections.ConfigDict:
   t.tensorboard = True            # TensorBoard events beside metrics.jsonl (tensorboardX, the viz extra; off without it)
   t.checkpoint_every = 1000
   t.max_to_keep = 3
+  return t
 
-  c.mesh = ml_collections.ConfigDict()
-  c.mesh.data = 0                 # devices on the data axis; 0: all local devices (docs/scaling.md)
 
-  e = c.eval = ml_collections.ConfigDict()
+def eval_defaults() -> ml_collections.ConfigDict:
+  e = ml_collections.ConfigDict()
   e.protocol = "labelled"         # labelled (per style/label) | srnn (Martinez H3.6M windows)
   e.past = 10                     # conditioning frames given to every method
   e.horizon = 25                  # predicted frames (1000 ms at 25 Hz)
@@ -100,7 +124,7 @@ def get_base_config() -> ml_collections.ConfigDict:
   e.seed = 0
   e.batch_size = 512
   e.wrap_euler = False            # True: angle differences modulo 2 pi (BVH sets; not Martinez)
-  return c
+  return e
 
 
 def shrink_to_cpu(c: ml_collections.ConfigDict) -> None:

@@ -7,14 +7,14 @@ import re
 
 from stylepred_jax.configs import base
 
-_ALIASES = {"c": "", "m": "model.", "t": "train.", "e": "eval."}
-_LINE = re.compile(r"^\s*(c|m|t|e)\.([A-Za-z0-9_.]+)\s*=.*?#\s*(.*)$")
+_ALIASES = {"c": "", "d": "data.", "m": "model.", "t": "train.", "e": "eval."}
+_LINE = re.compile(r"^\s*(c|d|m|t|e)\.([A-Za-z0-9_.]+)\s*=.*?#\s*(.*)$")
 
 
 def comments() -> dict[str, str]:
-  """{dotted key: comment} from the assignments in configs/base.py."""
+  """{dotted key: comment} from the assignments in configs/base.py (its block functions)."""
   out = {}
-  for line in inspect.getsource(base.get_base_config).splitlines():
+  for line in inspect.getsource(base).splitlines():
     m = _LINE.match(line)
     if m:
       key = _ALIASES[m.group(1)] + m.group(2)

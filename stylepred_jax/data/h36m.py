@@ -248,6 +248,30 @@ def srnn_test_windows(root, action: str, num: int = 8, subject: int = 5,
   return wins
 
 
+def srnn_windows(dataset: MotionDataset, action: str, num: int = 8, subject: int = 5,
+                 seed: int = SRNN_SEED) -> tuple[np.ndarray, np.ndarray]:
+  """The protocol's windows of one action cut from `dataset`'s test clips, and their subactions.
+
+  The same seeded windows as `srnn_test_windows`, in the dataset's frame (its
+  one-hot columns included); the root velocity of each window is computed from
+  the window alone, as from a window read from the files. Raises H36MFileError
+  when the test split lacks either subaction of `subject`.
+  """
+  names = dataset.names["test"]
+  found = {sub: f"S{subject}/{action}_{sub}" in names for sub in (1, 2)}
+  if not all(found.values()):
+    gone = [f"S{subject}/{action}_{sub}" for sub, ok in found.items() if not ok]
+    raise H36MFileError(f"cannot build {action} test windows: {', '.join(gone)} not among the "
+                        f"dataset's test clips (config.data.test_subjects, the files under config.data.root)")
+  s1, s2 = (dataset.clips["test"][names.index(f"S{subject}/{action}_{sub}")] for sub in (1, 2))
+  starts = srnn_start_indices(len(s1), len(s2), num, seed)
+  lay = dataset.layout
+  wins = np.stack([(s1 if sub == 1 else s2)[i:i + 75] for sub, i in starts]).astype(np.float32)
+  for w in wins:
+    w[:, list(lay.root_vel)] = root_velocity(w[:, list(lay.root_pos)], dataset.fps)
+  return wins, np.asarray([sub for sub, _ in starts], np.int32)
+
+
 @register("h36m")
 def build(cfg) -> MotionDataset:
   """Action-agnostic Human3.6M: train subjects -> train clips, `val_subjects` -> val, S5 -> test."""

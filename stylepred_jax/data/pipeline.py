@@ -55,6 +55,22 @@ class MotionDataset:
   raw_columns: tuple[int, ...] = ()   # columns the normaliser passes through unscaled (one-hot)
 
 
+# The label one-hot (Martinez's "sup." input) is this one transform: `with_label_one_hot`
+# applies it to a dataset once (config.data.label_one_hot), `append_one_hot` is its
+# formula, `strip_one_hot` removes it. Everything else sees ordinary frames.
+
+def append_one_hot(windows: np.ndarray, label, num_labels: int) -> np.ndarray:
+  """(..., T, D) -> (..., T, D + num_labels) with `label`'s one-hot on every frame.
+
+  `label` is one int, or one per leading index of `windows`.
+  """
+  lab = np.asarray(label)
+  oh = np.zeros(windows.shape[:-1] + (num_labels,), windows.dtype)
+  np.put_along_axis(oh, np.broadcast_to(lab.reshape(lab.shape + (1,) * (oh.ndim - lab.ndim)),
+                                        oh.shape[:-1] + (1,)), 1.0, axis=-1)
+  return np.concatenate([windows, oh], -1)
+
+
 def with_label_one_hot(ds: MotionDataset) -> MotionDataset:
   """Append each clip's label as a one-hot to every frame (Martinez's "sup." input).
 
@@ -62,19 +78,15 @@ def with_label_one_hot(ds: MotionDataset) -> MotionDataset:
   the model's residual, as in Martinez et al.) but never scored.
   """
   n = len(ds.label_names)
-  eye = np.eye(n, dtype=np.float32)
-  clips = {k: [np.concatenate([c, np.repeat(eye[l][None], len(c), 0)], 1)
-               for c, l in zip(v, ds.labels[k])] for k, v in ds.clips.items()}
+  clips = {k: [append_one_hot(c, l, n) for c, l in zip(v, ds.labels[k])] for k, v in ds.clips.items()}
   layout = dataclasses.replace(ds.layout, dim=ds.layout.dim + n)
   raw = tuple(range(ds.layout.dim, ds.layout.dim + n))
   return dataclasses.replace(ds, clips=clips, layout=layout, label_one_hot=True, raw_columns=raw)
 
 
-def append_one_hot(windows: np.ndarray, label: int, num_labels: int) -> np.ndarray:
-  """(S, T, D) -> (S, T, D + num_labels) with `label`'s one-hot on every frame."""
-  oh = np.zeros(windows.shape[:-1] + (num_labels,), windows.dtype)
-  oh[..., label] = 1.0
-  return np.concatenate([windows, oh], -1)
+def strip_one_hot(frames: np.ndarray, ds: MotionDataset) -> np.ndarray:
+  """Frames of `ds` without its one-hot columns (unchanged when it has none)."""
+  return frames[..., :ds.layout.dim - len(ds.label_names)] if ds.label_one_hot else frames
 
 
 def split_by_clip(labels: Sequence[int], seed: int, ratios=(5, 1, 1)) -> dict[str, list[int]]:

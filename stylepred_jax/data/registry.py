@@ -5,28 +5,22 @@ in `stylepred_jax/data/__init__.py` (docs/extending.md).
 """
 from __future__ import annotations
 
-from typing import Callable
-
 from stylepred_jax.data.pipeline import MotionDataset
+from stylepred_jax.registry import Registry
 
-_BUILDERS: dict[str, Callable] = {}
+DATASETS: Registry = Registry("dataset", "data.name",
+                              "To add one, register it with @register in a module (docs/extending.md)")
 
 
 def register(name: str):
-  def deco(fn):
-    _BUILDERS[name] = fn
-    return fn
-  return deco
+  """Decorator registering `builder(config.data) -> MotionDataset` under `name`."""
+  return DATASETS.decorator(name)
 
 
 def known_datasets() -> tuple[str, ...]:
-  return tuple(sorted(_BUILDERS))
+  return DATASETS.names()
 
 
 def build_dataset(data_config) -> MotionDataset:
   """`config.data` -> MotionDataset; unknown `config.data.name` is an error."""
-  name = data_config.name
-  if name not in _BUILDERS:
-    raise ValueError(f"config.data.name={name!r} is not a known dataset; "
-                     f"expected one of {sorted(_BUILDERS)}")
-  return _BUILDERS[name](data_config)
+  return DATASETS.get(data_config.name)(data_config)

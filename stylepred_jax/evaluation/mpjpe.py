@@ -32,5 +32,7 @@ def start_indices(len1: int, len2: int, num: int = NUM_WINDOWS) -> list[tuple[in
 def windows(dataset: MotionDataset, config, split: str = "test") -> list[WindowSet]:
   """The `srnn` Euler sets of `eval.srnn_windows` (if any), then `mpjpe256` (mm)."""
   from stylepred_jax.evaluation import srnn
-  return (srnn.window_sets(dataset, config, tuple(config.eval.srnn_windows), split)
-          + srnn.window_sets(dataset, config, (NUM_WINDOWS,), split, prefix="mpjpe", metric="mpjpe"))
+  e = config.eval
+  args = (int(e.past), int(e.horizon), int(config.data.srnn_subject), bool(e.wrap_euler), split)
+  return (srnn.window_sets(dataset, tuple(e.srnn_windows), *args)
+          + srnn.window_sets(dataset, (NUM_WINDOWS,), *args, prefix="mpjpe", metric="mpjpe"))

@@ -3,25 +3,19 @@ from __future__ import annotations
 
 from typing import Callable
 
-from stylepred_jax.errors import ConfigError
+from stylepred_jax.registry import Registry
 
-_PROTOCOLS: dict[str, Callable] = {}
+PROTOCOLS: Registry = Registry("protocol", "eval.protocol")
 
 
 def register_protocol(name: str):
   """Decorator: `fn(dataset, config, split) -> list[WindowSet]` under `name`."""
-  def deco(fn):
-    _PROTOCOLS[name] = fn
-    return fn
-  return deco
+  return PROTOCOLS.decorator(name)
 
 
 def known_protocols() -> tuple[str, ...]:
-  return tuple(sorted(_PROTOCOLS))
+  return PROTOCOLS.names()
 
 
 def get_protocol(name: str) -> Callable:
-  if name not in _PROTOCOLS:
-    raise ConfigError(f"config.eval.protocol={name!r}: unknown protocol; expected one of "
-                      f"{sorted(_PROTOCOLS)}")
-  return _PROTOCOLS[name]
+  return PROTOCOLS.get(name)

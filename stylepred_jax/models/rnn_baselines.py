@@ -13,8 +13,11 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from stylepred_jax.configs.base import model_defaults
 from stylepred_jax.layout import FrameLayout
-from stylepred_jax.models.registry import register_model
+from stylepred_jax.models.registry import from_block, register_model
+
+_D = model_defaults()   # every default is the config's (configs/base.py)
 
 _glorot = nn.initializers.glorot_uniform()
 
@@ -38,8 +41,8 @@ class Seq2Seq(nn.Module):
   gradient).
   """
   layout: FrameLayout
-  num_cond: int = 50
-  hidden: int = 1024
+  num_cond: int = _D.num_cond
+  hidden: int = _D.seq2seq.hidden
   stateful: bool = True
 
   def setup(self):
@@ -91,9 +94,9 @@ class TPRNN(nn.Module):
   activity head.
   """
   layout: FrameLayout
-  num_cond: int = 50
-  hidden: int = 1024
-  alpha: float = 0.3
+  num_cond: int = _D.num_cond
+  hidden: int = _D.tprnn.hidden
+  alpha: float = _D.tprnn.alpha
   stateful: bool = True
 
   def setup(self):
@@ -157,11 +160,10 @@ class TPRNN(nn.Module):
 @register_model("seq2seq", loss="mse")
 def build_seq2seq(cfg, layout) -> nn.Module:
   """config.model.seq2seq.hidden; N = config.model.num_cond (the protocol's past)."""
-  return Seq2Seq(layout, num_cond=int(cfg.num_cond), hidden=int(cfg.seq2seq.hidden))
+  return from_block(Seq2Seq, cfg.seq2seq, "model.seq2seq", layout=layout, num_cond=int(cfg.num_cond))
 
 
 @register_model("tprnn", loss="mse")
 def build_tprnn(cfg, layout) -> nn.Module:
   """config.model.tprnn.{hidden, alpha}."""
-  return TPRNN(layout, num_cond=int(cfg.num_cond), hidden=int(cfg.tprnn.hidden),
-               alpha=float(cfg.tprnn.alpha))
+  return from_block(TPRNN, cfg.tprnn, "model.tprnn", layout=layout, num_cond=int(cfg.num_cond))

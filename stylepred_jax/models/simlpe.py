@@ -31,8 +31,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from stylepred_jax.configs.base import model_defaults
 from stylepred_jax.errors import ConfigError
-from stylepred_jax.models.registry import register_model
+from stylepred_jax.models.registry import from_block, register_model
+
+_D = model_defaults().simlpe   # every default is the config's (configs/base.py)
 
 
 def dct_matrix(n: int) -> np.ndarray:
@@ -73,11 +76,11 @@ class Block(nn.Module):
 
 class SiMLPe(nn.Module):
   """`__call__(past (B, seq_len, dim), train) -> {"pred": (B, chunk, dim)}` in metres."""
-  seq_len: int = 50
-  dim: int = 66
-  num_layers: int = 48
-  chunk: int = 10
-  outer_residual: bool = False
+  seq_len: int = _D.seq_len
+  dim: int = _D.dim
+  num_layers: int = _D.num_layers
+  chunk: int = _D.chunk
+  outer_residual: bool = _D.outer_residual
   space: str = "xyz"           # evaluation feeds joint positions, not normalised frames
 
   @property
@@ -104,9 +107,8 @@ class SiMLPe(nn.Module):
 
 @register_model("simlpe", loss="joint_position")
 def build(cfg, layout) -> SiMLPe:
-  s = cfg.simlpe
-  return SiMLPe(seq_len=int(s.seq_len), dim=int(s.dim), num_layers=int(s.num_layers),
-                chunk=int(s.chunk), outer_residual=bool(s.outer_residual))
+  """config.model.simlpe (its `weights` key is read by the loader, not the module)."""
+  return from_block(SiMLPe, cfg.simlpe, "model.simlpe")
 
 
 _BLOCK = re.compile(r"^(?:motion_transformer\.transformer|motion_mlp\.mlps)\.(\d+)\.(fc0\.fc\.weight|"

@@ -5,7 +5,7 @@ r"""The paper's model (Zhong, Hu & Xia 2022, sec. 4; docs/model.md) in Flax Line
   [F_s, F_t] --> prediction decoder --> delta;   c_{N+1} = c_N + delta
   F_s        --> reconstruction decoder --> c~_N (training signal only)
 
-Choices where the paper is silent (documented in README "Model choices"):
+Choices where the paper is silent (docs/model.md):
   * Attention width: Q = K = V = 32 is the *total* width (8 heads x 4),
     projected once from the token (flax `MultiHeadDotProductAttention`; eq. 4-5
     compose two linear maps, which is one linear map). Scaling is
@@ -26,9 +26,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from stylepred_jax.configs.base import stylepred_defaults
 from stylepred_jax.layout import FrameLayout
 from stylepred_jax.models import kernels as kern
-from stylepred_jax.models.registry import choice, register_model
+from stylepred_jax.models.registry import choice, from_block, register_model
+
+# Every default is the config's (configs/base.py); the modules only read it.
+_D = stylepred_defaults()
 
 
 class MLP(nn.Module):
@@ -68,11 +72,11 @@ class StyleEncoder(nn.Module):
   `scale`: "head" divides scores by sqrt(head width), "model" by sqrt(D) (eq. 6).
   """
   layout: FrameLayout
-  token_dim: int = 32
-  num_heads: int = 8
-  qkv_dim: int = 32
-  scale: str = "head"
-  kernels: str = "fast"
+  token_dim: int = _D.token_dim
+  num_heads: int = _D.num_heads
+  qkv_dim: int = _D.qkv_dim
+  scale: str = _D.attention_scale
+  kernels: str = _D.kernels
 
   def _scale(self) -> float:
     width = self.qkv_dim // self.num_heads if self.scale == "head" else self.token_dim
@@ -106,7 +110,7 @@ class StyleEncoder(nn.Module):
 class FCEncoder(nn.Module):
   """Ablation (paper Fig. 4): 3-layer fully connected encoder over the N frames' rotations."""
   layout: FrameLayout
-  hidden: Sequence[int] = (512, 512, 256)
+  hidden: Sequence[int] = _D.fc_hidden
 
   @nn.compact
   def __call__(self, frames):
@@ -123,10 +127,10 @@ class GMMLatent(nn.Module):
   F_s = mu_k + sigma * eps. Deterministic (eval): F_s = sum_i w_i mu_i.
   KL (eq. 10): || sum_i w_i mu_i ||^2.
   """
-  num_components: int = 8
-  latent_dim: int = 64
-  sigma: float = 0.5
-  sampling: str = "mean"
+  num_components: int = _D.num_components
+  latent_dim: int = _D.latent_dim
+  sigma: float = _D.sigma
+  sampling: str = _D.sampling
   temperature: float = 1.0      # on the mixture weights when sampling a component
 
   @nn.compact
@@ -153,7 +157,7 @@ class GMMLatent(nn.Module):
 
 class GaussianLatent(nn.Module):
   """Ablation (paper Fig. 4): vanilla VAE latent with a standard-normal prior."""
-  latent_dim: int = 64
+  latent_dim: int = _D.latent_dim
 
   @nn.compact
   def __call__(self, h, train: bool):
@@ -175,9 +179,9 @@ class TemporalEncoder(nn.Module):
   parameter tree of `kernels="plain"` (two `nn.RNN(OptimizedLSTMCell)`).
   """
   layout: FrameLayout
-  hidden: int = 1024
-  out_dim: int = 32
-  kernels: str = "fast"
+  hidden: int = _D.lstm_hidden
+  out_dim: int = _D.temporal_dim
+  kernels: str = _D.kernels
 
   @nn.compact
   def __call__(self, frames):
@@ -205,25 +209,25 @@ class StylePred(nn.Module):
   `latent="gaussian"`.
   """
   layout: FrameLayout
-  num_cond: int = 5
-  style_encoder: bool = True
-  encoder: str = "transformer"
-  latent: str = "gmm"
-  token_dim: int = 32
-  num_heads: int = 8
-  qkv_dim: int = 32
-  fc_hidden: Sequence[int] = (512, 512, 256)
-  num_components: int = 8
-  latent_dim: int = 64
-  sigma: float = 0.5
-  sampling: str = "mean"
-  lstm_hidden: int = 1024
-  temporal_dim: int = 32
-  pred_hidden: Sequence[int] = (256, 512)
-  recon_hidden: Sequence[int] = (288, 512)
-  pred_init_scale: float = 1e-2
-  attention_scale: str = "head"
-  kernels: str = "fast"
+  num_cond: int = _D.num_cond
+  style_encoder: bool = _D.style_encoder
+  encoder: str = _D.encoder
+  latent: str = _D.latent
+  token_dim: int = _D.token_dim
+  num_heads: int = _D.num_heads
+  qkv_dim: int = _D.qkv_dim
+  fc_hidden: Sequence[int] = _D.fc_hidden
+  num_components: int = _D.num_components
+  latent_dim: int = _D.latent_dim
+  sigma: float = _D.sigma
+  sampling: str = _D.sampling
+  lstm_hidden: int = _D.lstm_hidden
+  temporal_dim: int = _D.temporal_dim
+  pred_hidden: Sequence[int] = _D.pred_hidden
+  recon_hidden: Sequence[int] = _D.recon_hidden
+  pred_init_scale: float = _D.pred_init_scale
+  attention_scale: str = _D.attention_scale
+  kernels: str = _D.kernels
   sample_temperature: float = 1.0   # GMM weight temperature for component sampling (sample.py)
   stateful: bool = True        # rollout carry: the window and its per-frame style encodings
 
@@ -307,22 +311,18 @@ class StylePred(nn.Module):
     return new
 
 
+# The values each string field of `StylePred` may take (checked when built from a config).
+CHOICES = {"encoder": ("transformer", "fc"), "latent": ("gmm", "gaussian"),
+           "sampling": ("mean", "component"), "attention_scale": ("head", "model"),
+           "kernels": ("fast", "plain")}
+
+
 @register_model("stylepred")
 def build_stylepred(cfg, layout: FrameLayout) -> StylePred:
-  """The paper's model from `config.model` (its keys sit at the top of the block)."""
+  """The paper's model from `config.model`: its fields are the keys at the top of the block."""
   if not layout.root_columns:
     raise ValueError("config.model.name='stylepred': the temporal encoder needs root "
                      "position/velocity columns, and the dataset layout has none")
-  return StylePred(
-      layout=layout, num_cond=int(cfg.num_cond), style_encoder=bool(cfg.style_encoder),
-      encoder=choice(cfg, "encoder", ("transformer", "fc")),
-      latent=choice(cfg, "latent", ("gmm", "gaussian")),
-      token_dim=cfg.token_dim, num_heads=cfg.num_heads, qkv_dim=cfg.qkv_dim,
-      fc_hidden=tuple(cfg.fc_hidden), num_components=cfg.num_components,
-      latent_dim=cfg.latent_dim, sigma=cfg.sigma,
-      sampling=choice(cfg, "sampling", ("mean", "component")),
-      lstm_hidden=cfg.lstm_hidden, temporal_dim=cfg.temporal_dim,
-      pred_hidden=tuple(cfg.pred_hidden), recon_hidden=tuple(cfg.recon_hidden),
-      pred_init_scale=cfg.pred_init_scale,
-      attention_scale=choice(cfg, "attention_scale", ("head", "model")),
-      kernels=choice(cfg, "kernels", ("fast", "plain")))
+  for key, allowed in CHOICES.items():
+    choice(cfg, key, allowed)
+  return from_block(StylePred, cfg, "model", layout=layout)
