@@ -160,15 +160,15 @@ def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, st
   st = create_train_state(model, jax.random.PRNGKey(0), jnp.zeros((1, num_cond, lay.dim)),
                           make_optimizer(c.train, RunLength(1000, 10)))
   step = make_train_step(model, c.train, RunLength(1000, 10), loss="mse")
-  batch = {"frames": jax.random.normal(jax.random.PRNGKey(1), (batch, num_cond + unroll, lay.dim))}
+  frames = {"frames": jax.random.normal(jax.random.PRNGKey(1), (batch, num_cond + unroll, lay.dim))}
   rng = jax.random.PRNGKey(0)
-  st, m = step(st, batch, rng)
+  st, m = step(st, frames, rng)
   jax.block_until_ready(m)
   best = float("inf")
   for _ in range(3):
     t = time.perf_counter()
     for _ in range(max(1, steps // 3)):
-      st, m = step(st, batch, rng)
+      st, m = step(st, frames, rng)
     jax.block_until_ready(m)
     best = min(best, (time.perf_counter() - t) / max(1, steps // 3))
   dt = best
@@ -186,15 +186,18 @@ def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, st
           f"{dt / floor:.2f}x the floor")
 
 
-def bench_loop(lstm_hidden: int | None, steps: int) -> str:
+def bench_loop(lstm_hidden: int | None, steps: int, rounds: int = 3) -> str:
   """`loop: A steps/s vs bare step B steps/s (P% of the bare step)` for the synthetic main job.
 
   The loop is `experiment.train` with logging and checkpointing at the config's
   defaults (steps/s from its last record, which leaves out the compiling first
-  step); the bare step is the same jitted step on one batch in a tight loop.
+  step); the bare step is the same jitted step on one batch in a tight loop, for as
+  many steps. The two alternate `rounds` times (this machine's speed drifts by
+  10-20 % from one minute to the next); the line gives the medians.
   """
   import json
   import os
+  import statistics
   import tempfile
   from stylepred_jax import experiment
   from stylepred_jax.configs import synthetic
@@ -202,12 +205,7 @@ def bench_loop(lstm_hidden: int | None, steps: int) -> str:
   if lstm_hidden:
     c.model.lstm_hidden = lstm_hidden
   c.train.num_steps = steps
-  c.compile_cache_dir = "none"
   exp = experiment.setup(c)
-  with tempfile.TemporaryDirectory() as wd:
-    experiment.train(exp, wd)
-    recs = [json.loads(l) for l in open(os.path.join(wd, "metrics.jsonl"))]
-  loop = recs[-1]["steps_per_s"]
   sampler = experiment.make_sampler(exp)
   run = experiment.run_length(c, sampler.steps_per_pass)
   state = create_train_state(exp.model, jax.random.PRNGKey(0), experiment.example_input(exp),
@@ -217,15 +215,23 @@ def bench_loop(lstm_hidden: int | None, steps: int) -> str:
   rng = jax.random.PRNGKey(0)
   state, m = step(state, batch, rng)
   jax.block_until_ready(m)
-  n = max(10, steps // 4)
-  t = time.perf_counter()
-  for _ in range(n):
-    state, m = step(state, batch, rng)
-  jax.block_until_ready(m)
-  bare = n / (time.perf_counter() - t)
+  loops, bares = [], []
+  for _ in range(rounds):
+    with tempfile.TemporaryDirectory() as wd:
+      experiment.train(exp, wd)
+      recs = [json.loads(l) for l in open(os.path.join(wd, "metrics.jsonl"))]
+    loops.append(recs[-1]["steps_per_s"])
+    t = time.perf_counter()
+    for _ in range(steps - 1):                   # as many steps as the loop's rate counts
+      state, m = step(state, batch, rng)
+    jax.block_until_ready(m)
+    bares.append((steps - 1) / (time.perf_counter() - t))
+  loop, bare = statistics.median(loops), statistics.median(bares)
+  ratios = " ".join(f"{100 * a / b:.0f}" for a, b in zip(loops, bares))
   return (f"loop ({'synthetic main job' if not lstm_hidden else f'synthetic, lstm {lstm_hidden}'}, "
           f"{steps} steps, log every {c.train.log_every}, checkpoint every {c.train.checkpoint_every}): "
-          f"{loop:.2f} steps/s vs bare step {bare:.2f} steps/s ({100 * loop / bare:.0f}% of the bare step)")
+          f"{loop:.2f} steps/s vs bare step {bare:.2f} steps/s ({100 * loop / bare:.0f}% of the bare step; "
+          f"rounds {ratios} %)")
 
 
 def main():
@@ -308,7 +314,7 @@ def main():
         print(bench_rnn(name, hidden, 16, 50, 25, max(3, args.steps // 2)))
   if args.loop_steps:
     print(bench_loop(None, args.loop_steps))
-    print(bench_loop(args.lstm_hidden, max(20, args.loop_steps // 5)))
+    print(bench_loop(args.lstm_hidden, max(40, args.loop_steps // 5)))
   print(f"peak RSS: {rss:.0f} MiB")
 
 
