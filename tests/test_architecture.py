@@ -14,7 +14,8 @@ LAYERS = [
     ("models", ("models", "rollout", "train_step", "checkpoint")),
     ("evaluation", ("evaluation",)),
     ("experiment", ("config_check", "loop", "experiment", "predictor")),
-    ("applications", ("compare", "export", "presets", "plotting", "sample", "style_space", "analysis")),
+    ("applications", ("compare", "export", "presets", "plotting", "sample", "style_space", "analysis",
+                      "verdicts")),
     ("cli", ("cli", "")),                      # "" = the package itself (stylepred_jax/__init__.py)
 ]
 
