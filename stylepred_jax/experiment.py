@@ -277,9 +277,9 @@ def _train(exp: Experiment, workdir: str, stop_after: int | None = None,
                            int(mesh.devices.size))
   timing, watch, signals = loop.Timing(start), loop.FiniteWatch(t.on_nonfinite == "skip"), loop.StopOnSignal()
   put = lambda b: parallel.put_batch(parallel.process_slice(b), mesh)  # noqa: E731
+  batches = loop.prefetch(itertools.islice(sampler.iterate(start), max(end - start, 0)), put)
   try:
-    for done, batch in enumerate(loop.prefetch(itertools.islice(sampler.iterate(start), max(end - start, 0)), put),
-                               start + 1):
+    for done, batch in enumerate(batches, start + 1):
       state, m = train_step(state, batch, run_rng)
       timing.after_step(m)
       watch.update(done, m)                   # device-side: no host sync per step
