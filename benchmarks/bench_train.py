@@ -63,11 +63,16 @@ _RATES: dict[tuple[int, int, int], float] = {}
 
 
 def matmul_seconds(m: int, k: int, n: int) -> float:
-  """Measured seconds of one (m, k) @ (k, n) float32 matmul on this machine."""
+  """Measured seconds of one (m, k) @ (k, n) float32 product on this machine: the best of its
+  three operand layouts (A B, A (B^T)^T, (A^T)^T B), since XLA:CPU runs them at different rates."""
   if (m, k, n) not in _RATES:
     a = jax.random.normal(jax.random.PRNGKey(0), (m, k))
     b = jax.random.normal(jax.random.PRNGKey(1), (k, n))
-    _RATES[(m, k, n)] = _time(jax.jit(jnp.dot), a, b, reps=max(3, int(2e9 // (2 * m * k * n))))
+    reps = max(3, int(2e9 // (2 * m * k * n)))
+    forms = ((jnp.dot, a, b),
+             (lambda x, yt: jnp.einsum("mk,nk->mn", x, yt), a, jnp.asarray(b.T)),
+             (lambda xt, y: jnp.einsum("km,kn->mn", xt, y), jnp.asarray(a.T), b))
+    _RATES[(m, k, n)] = min(_time(jax.jit(f), x, y, reps=reps) for f, x, y in forms)
   return _RATES[(m, k, n)]
 
 

@@ -22,9 +22,11 @@ def _max_err(a, b):
              zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
 
 
+@pytest.mark.parametrize("nt_dots", [False, True])
 @pytest.mark.parametrize("n", [2, 3, 5, 6])
-def test_interleaved_lstms_equal_flax_rnn(n):
-  """Zero-state first step, lock-step batched recurrent matmul == two nn.RNN(OptimizedLSTMCell)."""
+def test_interleaved_lstms_equal_flax_rnn(n, nt_dots):
+  """Zero-state first step, lock-step batched recurrent matmul == two nn.RNN(OptimizedLSTMCell),
+  with the recurrent products as plain or as NT dots (`kernels._recurrent`'s custom VJP)."""
   hid = 48
   x = jax.random.normal(jax.random.PRNGKey(0), (4, n, 6))
 
@@ -39,7 +41,8 @@ def test_interleaved_lstms_equal_flax_rnn(n):
   params = jax.tree_util.tree_map(lambda p: p + 0.1 * jax.random.normal(jax.random.PRNGKey(2), p.shape),
                                   params)
   plain = lambda p, x: Plain().apply({"params": p}, x)
-  fast = lambda p, x: kernels.interleaved_lstms(x, p["OptimizedLSTMCell_0"], p["OptimizedLSTMCell_1"])
+  fast = lambda p, x: kernels.interleaved_lstms(x, p["OptimizedLSTMCell_0"], p["OptimizedLSTMCell_1"],
+                                                nt_dots=nt_dots)
   assert _max_err(plain(params, x), fast(params, x)) < 1e-5
   loss = lambda f: (lambda p, x: jnp.sum(jnp.sin(f(p, x))))
   gp = jax.grad(loss(plain), argnums=(0, 1))(params, x)

@@ -59,12 +59,48 @@ def _gates(z: jnp.ndarray):
   return jax.nn.sigmoid(i), jax.nn.sigmoid(f), jnp.tanh(g), jax.nn.sigmoid(o)
 
 
-def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping) -> jnp.ndarray:
+@jax.custom_vjp
+def _recurrent(h: jnp.ndarray, w: jnp.ndarray, wt: jnp.ndarray) -> jnp.ndarray:
+  """h @ w with `wt` = w transposed (materialised): every product is an NT dot.
+
+  XLA:CPU runs x @ Y^T well above x @ Y at these shapes (docs/performance.md),
+  so the forward contracts with `wt` and the backward's dh = g w^T with `w`.
+  """
+  return jnp.einsum("...bh,...gh->...bg", h, wt)
+
+
+def _recurrent_fwd(h, w, wt):
+  return _recurrent(h, w, wt), (h, w)
+
+
+def _recurrent_bwd(res, g):
+  h, w = res
+  return (jnp.einsum("...bg,...hg->...bh", g, w), jnp.einsum("...bh,...bg->...hg", h, g), None)
+
+
+_recurrent.defvjp(_recurrent_fwd, _recurrent_bwd)
+
+
+def _transposed(w: jnp.ndarray) -> jnp.ndarray:
+  """w with its last two axes swapped, materialised (the barrier keeps XLA from folding
+  the transpose back into the dot)."""
+  return jax.lax.optimization_barrier(jnp.swapaxes(jax.lax.stop_gradient(w), -1, -2))
+
+
+# From this hidden size on, the recurrent products run as NT dots (`_recurrent`): measured
+# 1.4-2x faster at H = 512 and 1024 on XLA:CPU, slower at H = 256 (docs/performance.md).
+NT_MIN_HIDDEN = 512
+
+
+def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
+                      nt_dots: bool | None = None) -> jnp.ndarray:
   """Final hidden states of LSTM_1 over x[:, 0::2] and LSTM_2 over x[:, 1::2], from zero state.
 
   Args:
     x: (B, N, I) window inputs, N >= 2 (static).
     lstm1, lstm2: parameter trees as `lstm_param_tree` makes them.
+    nt_dots: run the recurrent products through `_recurrent` (same values, another
+      operand layout); default: from `NT_MIN_HIDDEN` on.
 
   Returns:
     (B, 2H): [h_1, h_2], the last outputs of the two LSTMs concatenated.
@@ -73,6 +109,9 @@ def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping) -> jnp.nda
   wi1, wh1, b1 = _fused(lstm1)
   wi2, wh2, b2 = _fused(lstm2)
   hid = wh1.shape[0]
+  nt = hid >= NT_MIN_HIDDEN if nt_dots is None else nt_dots
+  rec = (lambda h, w: _recurrent(h, w, _transposed(w))) if nt else (
+      lambda h, w: jnp.einsum("...bh,...hg->...bg", h, w))
   # Input projections of every frame at once (tiny: I = 6), biases folded in.
   z1 = jnp.einsum("bti,ig->btg", x[:, 0::2], wi1) + b1                # (B, L1, 4H)
   z2 = jnp.einsum("bti,ig->btg", x[:, 1::2], wi2) + b2                # (B, L2, 4H)
@@ -96,11 +135,11 @@ def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping) -> jnp.nda
     if t < l2:                            # both LSTMs step: one batched recurrent matmul
       if wh is None:
         wh = jnp.stack([wh1, wh2])
-      r = jnp.einsum("kbh,khg->kbg", jnp.stack([h1, h2]), wh)
+      r = rec(jnp.stack([h1, h2]), wh)
       c1, h1 = cell(z1[:, t] + r[0], c1)
       c2, h2 = cell(z2[:, t] + r[1], c2)
     else:
-      c1, h1 = cell(z1[:, t] + h1 @ wh1, c1)
+      c1, h1 = cell(z1[:, t] + rec(h1, wh1), c1)
   return jnp.concatenate([h1, h2], -1)
 
 
