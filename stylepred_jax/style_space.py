@@ -5,9 +5,10 @@ picture, and two measures computed on F_s itself, not on the embedding:
 the silhouette score of the style labels, and a k-NN style classifier's
 accuracy under cross-validation *grouped by clip* (windows of one clip never
 sit on both sides of a split, so near-duplicate windows cannot inflate it).
-The intervals are cluster-bootstrap intervals over clips of the per-window
-values (each window's silhouette value, each window's held-out correctness),
-the features held fixed.
+The intervals are t-intervals over clips of the per-window values (each
+window's silhouette value, each window's held-out correctness), the features
+held fixed (`metrics.summarize`, docs/protocols.md); over several training
+seeds, `seed_paired` adds the seed term (`metrics.seed_paired_summary`).
 """
 from __future__ import annotations
 
@@ -55,6 +56,21 @@ def paired(per_window_a: np.ndarray, per_window_b: np.ndarray, groups: np.ndarra
   return {m: {"mean": d["mean"][i], "ci95": d["ci95"][i], "excludes_zero": d["excludes_zero"][i]}
           for i, m in enumerate(("silhouette", "knn_accuracy"))} | {"n": d["n"],
                                                                       "n_clusters": d["n_clusters"]}
+
+
+def seed_paired(per_window_a, per_window_b, groups: np.ndarray) -> dict:
+  """A minus B over training seeds: lists of (S, 2) per-window values (one per seed, the same
+  S windows), the interval covering seed and clip variation (`metrics.seed_paired_summary`),
+  and per measure the share of seed pairs (A_i, B_j) in which A's value is the *higher*."""
+  a, b = np.stack(per_window_a), np.stack(per_window_b)
+  d = metrics.seed_paired_summary(a, b, (0, 1), groups)
+  ma, mb = a.mean(1), b.mean(1)
+  higher = (ma[:, None] > mb[None, :]).mean((0, 1))
+  return {m: {"mean": d["mean"][i], "ci95": d["ci95"][i], "p": None if d["p"] is None else d["p"][i],
+              "excludes_zero": d["excludes_zero"][i], "share_a_higher": float(higher[i]),
+              "per_seed": (ma[:, i] - mb[:, i]).tolist() if len(ma) == len(mb) else None}
+          for i, m in enumerate(("silhouette", "knn_accuracy"))} | {
+      "n": d["n"], "n_clusters": d["n_clusters"], "n_seeds": d["n_seeds"]}
 
 
 def tsne(features: np.ndarray, seed: int = 0) -> np.ndarray:

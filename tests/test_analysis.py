@@ -43,6 +43,17 @@ def test_style_separation_measures_on_features_not_embedding():
   assert d["knn_accuracy"]["excludes_zero"] and d["n_clusters"] == 12
   same = style_space.paired(pg, pg, groups)
   assert same["silhouette"]["mean"] == 0 and not same["knn_accuracy"]["excludes_zero"]
+  # Over seeds: three "seeds" of each space (fresh noise), the seed term added.
+  spaces = [style_space.separation(rng.normal(size=(4, 8))[labels] * 5 + rng.normal(size=(120, 8)),
+                                   labels, groups)[1] for _ in range(3)]
+  noises = [style_space.separation(rng.normal(size=(120, 8)), labels, groups)[1] for _ in range(3)]
+  s = style_space.seed_paired(spaces, noises, groups)
+  assert s["n_seeds"] == [3, 3] and s["n_clusters"] == 12
+  assert s["silhouette"]["excludes_zero"] and s["silhouette"]["share_a_higher"] == 1.0
+  assert np.allclose(np.mean(s["silhouette"]["per_seed"]), s["silhouette"]["mean"])
+  one = style_space.seed_paired([pg], [pb], groups)
+  assert np.allclose(one["silhouette"]["mean"], d["silhouette"]["mean"])
+  assert np.allclose(one["silhouette"]["ci95"], d["silhouette"]["ci95"])
 
 
 def test_table1_orders_sets_by_spread_and_reports_its_sensitivity():

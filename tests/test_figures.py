@@ -108,3 +108,20 @@ def test_plot_export_and_curves_on_the_smoke_workdir(smoke_workdir):
   assert (w / "curves.png").is_file()
   head = open(w / "curves.csv").readline().strip().split(",")
   assert head[0] == "step" and "loss" in head and "p_teacher" in head
+
+
+@pytest.mark.skipif(importlib.util.find_spec("sklearn") is None, reason="needs the viz extra (scikit-learn)")
+def test_style_space_over_seeds_on_the_smoke_workdir(smoke_workdir, tmp_path):
+  """`--pair` once per seed: each seed's figures and the seed-aware paired difference."""
+  w, out_dir = smoke_workdir, tmp_path / "fig4"
+  out = run_experiment("style_space", f"--workdir={out_dir}", f"--pair={w}:{w}", f"--pair={w}:{w}",
+                       "--windows_per_label=8")
+  assert out.returncode == 0, out.stderr[-2000:]
+  res = json.load(open(out_dir / "style_space.json"))
+  assert len(res["models"]) == 2 and len(res["seeds"]) == 2
+  (d,) = res["paired_over_seeds"].values()
+  assert d["n_seeds"] == [2, 2] and d["n_clusters"] == 7
+  assert d["silhouette"]["mean"] == 0 and d["silhouette"]["per_seed"] == [0.0, 0.0]
+  assert not d["knn_accuracy"]["excludes_zero"]
+  bad = run_experiment("style_space", f"--workdir={out_dir}", "--pair=only_one_dir")
+  assert bad.returncode != 0 and "expected A_DIR:B_DIR" in bad.stderr

@@ -2,16 +2,21 @@
 
   stylepred-style-space --config=configs/stylized_walk.py:cpu --config.data.root=... \
       --workdir=DIR [--other=DIR_FC_GAUSS] [--windows_per_label=64]
+  stylepred-style-space ... --workdir=OUT --pair=A0:B0 --pair=A1:B1 ...   # over training seeds
 
 Writes DIR/style_space.json (per model: silhouette and grouped-CV k-NN
 accuracy on F_s itself) and, with matplotlib, DIR/style_space.png (the 2-D
 t-SNE coloured by style; two panels with --other, e.g. the FC + Gaussian
-ablation), and DIR/style_space.csv (the embedding, to re-plot).
+ablation), and DIR/style_space.csv (the embedding, to re-plot). With --pair
+(one A:B pair of workdirs per training seed, e.g. a compare's
+stylepred/seed<k>:stylepred_fc_gauss/seed<k>), OUT/style_space.json holds
+each seed's figures and the paired difference over seeds
+(`style_space.seed_paired`); the picture is the first pair's.
 """
 import io
 import os
 
-from absl import flags, logging
+from absl import app, flags, logging
 
 from stylepred_jax.cli._common import FLAGS, define_config, run_main
 from stylepred_jax import io_util, style_space
@@ -22,27 +27,36 @@ from stylepred_jax.predictor import load
 _CONFIG = define_config()
 _OTHER = flags.DEFINE_string("other", None, "A second workdir (e.g. the FC + Gaussian ablation).")
 _W = flags.DEFINE_integer("windows_per_label", 64, "Test windows per style.")
+_PAIR = flags.DEFINE_multi_string("pair", [], "A_DIR:B_DIR, one training seed of each model "
+                                  "(repeat per seed); replaces --other.")
 
 
-def _body():
-  c = _CONFIG.value
-  e = c.eval
-  ws = labelled_window_set(setup(c).dataset, "test", _W.value, int(e.past), int(e.horizon),
-                           int(e.seed), bool(e.wrap_euler))
-  dirs = {"this": FLAGS.workdir} | ({"other": _OTHER.value} if _OTHER.value else {})
-  out, emb, per = {}, {}, {}
-  for key, d in dirs.items():
+def _measure(dirs: list[str], ws, tsne: bool):
+  """Per workdir: (model name, its summary, per-window values, t-SNE embedding or None)."""
+  out = []
+  for d in dirs:
     p = load(d)
     name = f"{p.config.model.name} ({p.config.model.encoder} + {p.config.model.latent})"
     f = style_space.style_features(p, ws.windows[:, :ws.past])
-    summ, per[name] = style_space.separation(f, ws.labels, ws.clusters)
-    out[name] = {"workdir": d, **summ}
-    emb[name] = style_space.tsne(f)
-  res = {"windows_per_label": _W.value, "labels": list(ws.label_names), "models": out}
-  if len(per) == 2:
-    (a, pa), (b, pb) = per.items()
-    res["paired"] = {f"{a} - {b}": style_space.paired(pa, pb, ws.clusters)}
-  io_util.atomic_write_json(os.path.join(FLAGS.workdir, "style_space.json"), res)
+    summ, per = style_space.separation(f, ws.labels, ws.clusters)
+    if out and name == out[0][0]:
+      name = f"{name} [{d}]"                   # two workdirs of the same kind of model
+    out.append((name, {"workdir": d, **summ}, per, style_space.tsne(f) if tsne else None))
+  return out
+
+
+def _pairs() -> list[tuple[str, str]]:
+  if _PAIR.value and _OTHER.value:
+    raise app.UsageError("--pair replaces --other: give one or the other")
+  pairs = [tuple(x.split(":")) for x in _PAIR.value]
+  bad = [x for x, p in zip(_PAIR.value, pairs) if len(p) != 2 or not all(p)]
+  if bad:
+    raise app.UsageError(f"--pair={bad[0]!r}: expected A_DIR:B_DIR")
+  return pairs
+
+
+def _write_picture(emb: dict, out: dict, ws) -> None:
+  """style_space.csv (the embedding) and, with matplotlib, style_space.png."""
   buf = io.StringIO()
   buf.write("model,label,x,y\n")
   for name, e in emb.items():
@@ -67,6 +81,30 @@ def _body():
     plt.close(fig)
   except ImportError:
     logging.warning("matplotlib not installed: no style_space.png")
+
+
+def _body():
+  c = _CONFIG.value
+  e = c.eval
+  pairs = _pairs()
+  ws = labelled_window_set(setup(c).dataset, "test", _W.value, int(e.past), int(e.horizon),
+                           int(e.seed), bool(e.wrap_euler))
+  first = [p for p in pairs[0]] if pairs else [FLAGS.workdir] + ([_OTHER.value] if _OTHER.value else [])
+  measured = [_measure(first, ws, True)] + [_measure(list(p), ws, False) for p in pairs[1:]]
+  out = {name: summ for name, summ, _, _ in measured[0]}
+  emb = {name: x for name, _, _, x in measured[0]}
+  res = {"windows_per_label": _W.value, "labels": list(ws.label_names), "models": out}
+  if len(measured[0]) == 2:
+    (a, _, pa, _), (b, _, pb, _) = measured[0]
+    res["paired"] = {f"{a} - {b}": style_space.paired(pa, pb, ws.clusters)}
+  if pairs:
+    res["seeds"] = [{"models": {name: summ for name, summ, _, _ in m},
+                     "paired": style_space.paired(m[0][2], m[1][2], ws.clusters)} for m in measured]
+    res["paired_over_seeds"] = {f"{a} - {b}": style_space.seed_paired(
+        [m[0][2] for m in measured], [m[1][2] for m in measured], ws.clusters)}
+  os.makedirs(FLAGS.workdir, exist_ok=True)
+  io_util.atomic_write_json(os.path.join(FLAGS.workdir, "style_space.json"), res)
+  _write_picture(emb, out, ws)
   print(res)
 
 
