@@ -89,7 +89,7 @@ def _body():
   pairs = _pairs()
   ws = labelled_window_set(setup(c).dataset, "test", _W.value, int(e.past), int(e.horizon),
                            int(e.seed), bool(e.wrap_euler))
-  first = [p for p in pairs[0]] if pairs else [FLAGS.workdir] + ([_OTHER.value] if _OTHER.value else [])
+  first = list(pairs[0]) if pairs else [FLAGS.workdir] + ([_OTHER.value] if _OTHER.value else [])
   measured = [_measure(first, ws, True)] + [_measure(list(p), ws, False) for p in pairs[1:]]
   out = {name: summ for name, summ, _, _ in measured[0]}
   emb = {name: x for name, _, _, x in measured[0]}

@@ -9,6 +9,7 @@ as plain `jax.numpy` arranged for XLA:CPU, on parameter trees that are
   step of each LSTM has no recurrent matmul and no forget gate, and the two
   LSTMs advance in lock-step: at step t both read one frame, so their
   recurrent matmuls are one batched `dot_general` over a stacked weight.
+  From width `NT_MIN_HIDDEN` on, those products run as NT dots (`_recurrent`).
   Equal to `flax.linen.RNN(OptimizedLSTMCell)` run on frames 1, 3, 5, ... and
   2, 4, ... (tests/test_kernels.py).
 * `joint_attention`: the style encoder's spatial self-attention over joints
