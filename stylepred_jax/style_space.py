@@ -51,11 +51,9 @@ def separation(features: np.ndarray, labels: np.ndarray, groups: np.ndarray, k: 
 
 def paired(per_window_a: np.ndarray, per_window_b: np.ndarray, groups: np.ndarray,
            seed: int = 0) -> dict:
-  """A minus B on the same windows: silhouette and k-NN accuracy differences, clip-bootstrap CIs."""
-  d = metrics.paired_summary(per_window_a, per_window_b, (0, 1), groups, seed)
-  return {m: {"mean": d["mean"][i], "ci95": d["ci95"][i], "excludes_zero": d["excludes_zero"][i]}
-          for i, m in enumerate(("silhouette", "knn_accuracy"))} | {"n": d["n"],
-                                                                      "n_clusters": d["n_clusters"]}
+  """A minus B on the same windows: silhouette and k-NN accuracy differences, t-intervals over
+  clips (`seed_paired` with one seed each)."""
+  return seed_paired([per_window_a], [per_window_b], groups)
 
 
 def seed_paired(per_window_a, per_window_b, groups: np.ndarray) -> dict:
