@@ -114,3 +114,52 @@ def test_predict_fn_traces_once():
   for i in range(3):
     s = jax.random.normal(jax.random.PRNGKey(i), (2, 5, LAYOUT.dim))
     np.testing.assert_allclose(jitted(params, s), predict(params, s, 4), atol=1e-6)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 7])
+def test_pipelined_lstms_equal_window_lstms(n):
+  """`pipeline_step` over a rollout's sliding windows == `interleaved_lstms` on each window,
+  from the state `pipeline_init` makes; values and gradients (plain and NT products)."""
+  hid = 24
+  x = jax.random.normal(jax.random.PRNGKey(0), (3, n + 5, 6))
+  trees = [jax.tree_util.tree_map(lambda p: p + 0.1, kernels.lstm_param_tree(jax.random.PRNGKey(k), 6, hid))
+           for k in (1, 2)]
+
+  def piped(trees, x, nt):
+    st, outs = kernels.pipeline_init(x[:, :n], *trees, nt_dots=nt), []
+    for s in range(6):
+      h, st = kernels.pipeline_step(x[:, s:s + n], st, *trees, nt_dots=nt)
+      outs.append(h)
+    return jnp.stack(outs)
+
+  window = lambda trees, x: jnp.stack([kernels.interleaved_lstms(x[:, s:s + n], *trees) for s in range(6)])
+  for nt in (False, True):
+    assert _max_err(window(trees, x), piped(trees, x, nt)) < 1e-5
+    loss = lambda f: (lambda t, x: jnp.sum(jnp.sin(f(t, x))))
+    gw = jax.grad(loss(window), argnums=(0, 1))(trees, x)
+    gp = jax.grad(loss(lambda t, x: piped(t, x, nt)), argnums=(0, 1))(trees, x)
+    assert _max_err(gw, gp) < 1e-5
+
+
+@pytest.mark.parametrize("num_cond", [2, 3, 5, 6])
+def test_pipelined_rollout_equals_window_rollout(monkeypatch, num_cond):
+  """The model's rollout with the LSTM pipeline in its carry == the window-model rollout,
+  predictions and gradients, teacher forcing included; width 32 forced onto the pipeline."""
+  monkeypatch.setattr(kernels, "PIPELINE_MIN_HIDDEN", 0)
+  fast, _ = _models(num_cond=num_cond)
+  assert "lstm" in fast.apply(fast.init(jax.random.PRNGKey(3), jnp.zeros((1, num_cond, LAYOUT.dim))),
+                              jnp.zeros((2, num_cond, LAYOUT.dim)), method="init_carry")
+  window = fast.clone(stateful=False)
+  seed = jax.random.normal(jax.random.PRNGKey(0), (3, num_cond + 1, LAYOUT.dim))
+  teacher = jax.random.normal(jax.random.PRNGKey(1), (3, 6, LAYOUT.dim))
+  mask = jax.random.bernoulli(jax.random.PRNGKey(2), 0.5, (3, 6))
+  params = fast.init(jax.random.PRNGKey(3), seed[:, :num_cond])["params"]
+
+  def run(m, p, train):
+    preds, aux = rollout(m, p, seed, 6, train=train, rng=jax.random.PRNGKey(4),
+                         teacher=teacher, teacher_mask=mask)
+    return preds, aux["recon"], aux["kl"]
+  for train in (False, True):
+    assert _max_err(run(fast, params, train), run(window, params, train)) < 1e-5
+  g = lambda m: jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0])))(params)
+  assert _max_err(g(fast), g(window)) < 1e-5

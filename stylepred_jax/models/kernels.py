@@ -12,6 +12,11 @@ as plain `jax.numpy` arranged for XLA:CPU, on parameter trees that are
   From width `NT_MIN_HIDDEN` on, those products run as NT dots (`_recurrent`).
   Equal to `flax.linen.RNN(OptimizedLSTMCell)` run on frames 1, 3, 5, ... and
   2, 4, ... (tests/test_kernels.py).
+* `pipeline_init` / `pipeline_step`: the same encoder inside a rollout, where
+  each window is the last one slid by a frame. The LSTM steps of the next
+  windows that do not need the newest frame are computed one rollout step
+  early and carried, so each step makes one recurrent product per LSTM
+  ((L - 1) B rows) instead of L - 1 dependent ones (`StylePred.step`).
 * `joint_attention`: the style encoder's spatial self-attention over joints
   (eq. 4-7). The token embedding and the Q/K/V projections compose into one
   3 -> 3*32 map with a per-joint bias; scores and the weighted sum over the
@@ -93,6 +98,29 @@ def _transposed(w: jnp.ndarray) -> jnp.ndarray:
 NT_MIN_HIDDEN = 512
 
 
+def _lstm_plan(n: int) -> tuple[tuple[int, int], tuple[int, int]]:
+  """(steps L, first window position) of LSTM_1 (positions 0, 2, ...) and LSTM_2 (1, 3, ...)."""
+  return ((n + 1) // 2, 0), (n // 2, 1)
+
+
+def _first(z: jnp.ndarray, hid: int):
+  """The zero-state cell step: c = i * g, no forget gate, no recurrent product."""
+  c = jax.nn.sigmoid(z[..., :hid]) * jnp.tanh(z[..., 2 * hid:3 * hid])
+  return c, jax.nn.sigmoid(z[..., 3 * hid:]) * jnp.tanh(c)
+
+
+def _cell(z: jnp.ndarray, c: jnp.ndarray):
+  i, f, g, o = _gates(z)
+  c = f * c + i * g
+  return c, o * jnp.tanh(c)
+
+
+def _rec_fn(hid: int, nt_dots: bool | None):
+  nt = hid >= NT_MIN_HIDDEN if nt_dots is None else nt_dots
+  return (lambda h, w: _recurrent(h, w, _transposed(w))) if nt else (
+      lambda h, w: jnp.einsum("...bh,...hg->...bg", h, w))
+
+
 def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
                       nt_dots: bool | None = None) -> jnp.ndarray:
   """Final hidden states of LSTM_1 over x[:, 0::2] and LSTM_2 over x[:, 1::2], from zero state.
@@ -106,42 +134,98 @@ def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
   Returns:
     (B, 2H): [h_1, h_2], the last outputs of the two LSTMs concatenated.
   """
-  n = x.shape[1]
   wi1, wh1, b1 = _fused(lstm1)
   wi2, wh2, b2 = _fused(lstm2)
   hid = wh1.shape[0]
-  nt = hid >= NT_MIN_HIDDEN if nt_dots is None else nt_dots
-  rec = (lambda h, w: _recurrent(h, w, _transposed(w))) if nt else (
-      lambda h, w: jnp.einsum("...bh,...hg->...bg", h, w))
+  rec = _rec_fn(hid, nt_dots)
   # Input projections of every frame at once (tiny: I = 6), biases folded in.
   z1 = jnp.einsum("bti,ig->btg", x[:, 0::2], wi1) + b1                # (B, L1, 4H)
   z2 = jnp.einsum("bti,ig->btg", x[:, 1::2], wi2) + b2                # (B, L2, 4H)
   l1, l2 = z1.shape[1], z2.shape[1]
-
-  def first(z):                           # zero state: c = i * g, no forget gate, no W_rec
-    i, g, o = (jax.nn.sigmoid(z[..., :hid]), jnp.tanh(z[..., 2 * hid:3 * hid]),
-               jax.nn.sigmoid(z[..., 3 * hid:]))
-    c = i * g
-    return c, o * jnp.tanh(c)
-
-  def cell(z, c):
-    i, f, g, o = _gates(z)
-    c = f * c + i * g
-    return c, o * jnp.tanh(c)
-
-  c1, h1 = first(z1[:, 0])
-  c2, h2 = first(z2[:, 0])
+  c1, h1 = _first(z1[:, 0], hid)
+  c2, h2 = _first(z2[:, 0], hid)
   wh = None
   for t in range(1, l1):
     if t < l2:                            # both LSTMs step: one batched recurrent matmul
       if wh is None:
         wh = jnp.stack([wh1, wh2])
       r = rec(jnp.stack([h1, h2]), wh)
-      c1, h1 = cell(z1[:, t] + r[0], c1)
-      c2, h2 = cell(z2[:, t] + r[1], c2)
+      c1, h1 = _cell(z1[:, t] + r[0], c1)
+      c2, h2 = _cell(z2[:, t] + r[1], c2)
     else:
-      c1, h1 = cell(z1[:, t] + rec(h1, wh1), c1)
+      c1, h1 = _cell(z1[:, t] + rec(h1, wh1), c1)
   return jnp.concatenate([h1, h2], -1)
+
+
+# From this hidden size on, the paper model's rollouts (evaluation and the training unroll)
+# run the LSTMs through `pipeline_step`: 15-20 % off the paper-size train step, about 10 % at
+# H = 256, where it is not used so that the `:cpu` runs stay bit-identical to the code that
+# made them (the larger products round differently; docs/performance.md).
+PIPELINE_MIN_HIDDEN = 512
+
+
+def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
+                  nt_dots: bool | None = None) -> tuple:
+  """The in-flight LSTM states `pipeline_step` expects before the first window `x` (B, N, I).
+
+  Entry j of LSTM k (L steps, first position o) is the state after step j + 1 of the
+  window L - 3 - j frames ahead of `x`; its frames all lie in `x` (they are
+  positions L - 3 - j + o + 2i, at most N - 2). None for an LSTM of L <= 2 steps.
+  """
+  out = []
+  for tree, (steps, o) in zip((lstm1, lstm2), _lstm_plan(x.shape[1])):
+    if steps <= 2:
+      out.append(None)
+      continue
+    wi, wh, b = _fused(tree)
+    hid = wh.shape[0]
+    rec = _rec_fn(hid, False if nt_dots is None else nt_dots)   # plain: no transposed copy for one product
+    hs, cs = [], []
+    for j in range(steps - 2):
+      v = steps - 3 - j
+      c, h = _first(x[:, v + o] @ wi + b, hid)
+      for i in range(1, j + 2):
+        c, h = _cell(x[:, v + o + 2 * i] @ wi + b + rec(h, wh), c)
+      hs.append(h)
+      cs.append(c)
+    out.append((tuple(hs), tuple(cs)))
+  return tuple(out)
+
+
+def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
+                  nt_dots: bool | None = None) -> tuple[jnp.ndarray, tuple]:
+  """`interleaved_lstms(x)` for a rollout's window, one recurrent product per LSTM.
+
+  In a rollout window s + 1 is window s slid by one frame, and each window's
+  LSTMs restart from zero, so the states of later windows that do not need the
+  newest frame can be computed early. At window s, LSTM k (L steps, positions
+  o, o + 2, ...) advances step t = 1 .. L - 1 of window s + L - 1 - t: its
+  frame is position L - 1 + t + o of window s (at most N - 1), and all L - 1
+  rows go through one (L - 1) B-row product with W_rec instead of L - 1
+  B-row products in sequence. Step L - 1 finishes window s; the others are
+  carried (`state`, as `pipeline_init` makes it for the first window).
+
+  Returns:
+    (B, 2H) [h_1, h_2] of window `x`, equal to `interleaved_lstms(x)` up to
+    float rounding, and the state for the next window.
+  """
+  outs, new = [], []
+  for tree, (steps, o), st in zip((lstm1, lstm2), _lstm_plan(x.shape[1]), state):
+    wi, wh, b = _fused(tree)
+    hid = wh.shape[0]
+    if steps == 1:
+      outs.append(_first(x[:, o] @ wi + b, hid)[1])
+      new.append(None)
+      continue
+    bsz = x.shape[0]
+    z = jnp.einsum("bti,ig->btg", x[:, steps + o:2 * steps - 1 + o], wi) + b    # steps 1 .. L-1
+    c0, h0 = _first(x[:, steps - 2 + o] @ wi + b, hid)                          # step 0, window s+L-2
+    hp, cp = (h0, *st[0]) if st else (h0,), (c0, *st[1]) if st else (c0,)
+    r = _rec_fn(hid, nt_dots)(jnp.concatenate(hp) if len(hp) > 1 else h0, wh)   # ((L-1) B, 4H)
+    cs, hs = zip(*[_cell(z[:, t] + r[t * bsz:(t + 1) * bsz], cp[t]) for t in range(steps - 1)])
+    outs.append(hs[-1])
+    new.append((hs[:-1], cs[:-1]) if steps > 2 else None)
+  return jnp.concatenate(outs, -1), tuple(new)
 
 
 def attention_param_tree(key: jax.Array, num_heads: int, qkv_dim: int, out_dim: int,

@@ -177,6 +177,11 @@ class TemporalEncoder(nn.Module):
   window's root position and velocity; their last outputs are concatenated
   and mapped to F_t. `kernels="fast"` runs `kernels.interleaved_lstms` on the
   parameter tree of `kernels="plain"` (two `nn.RNN(OptimizedLSTMCell)`).
+
+  `pipeline="init"` / `"step"` (fast kernels, rollouts): the same F_t through
+  `kernels.pipeline_init` / `pipeline_step`, which carry the states of the
+  next windows so each step makes one recurrent product per LSTM;
+  `"init"` returns that state, `"step"` returns (F_t, state).
   """
   layout: FrameLayout
   hidden: int = _D.lstm_hidden
@@ -184,21 +189,29 @@ class TemporalEncoder(nn.Module):
   kernels: str = _D.kernels
 
   @nn.compact
-  def __call__(self, frames):
+  def __call__(self, frames, state=None, pipeline: str | None = None):
     cols = np.asarray(self.layout.root_columns, np.int32)
     x = frames[..., cols]
+    out = nn.Dense(self.out_dim, name="temporal_out")
     if self.kernels == "fast":
       # Flax names the cells of `nn.RNN(OptimizedLSTMCell)` OptimizedLSTMCell_{0,1}.
       trees = [self.param(f"OptimizedLSTMCell_{k}", lambda key: kern.lstm_param_tree(
           key, x.shape[-1], self.hidden)) for k in range(2)]
+      if pipeline == "init":
+        return kern.pipeline_init(x, *trees)
+      if pipeline == "step":
+        h, state = kern.pipeline_step(x, state, *trees)
+        return out(h), state
       h = kern.interleaved_lstms(x, *trees)
     else:
+      if pipeline is not None:
+        raise ValueError("TemporalEncoder: the rollout pipeline needs kernels='fast'")
       outs = []
       for k, seq in enumerate((x[:, 0::2], x[:, 1::2])):
         rnn = nn.RNN(nn.OptimizedLSTMCell(self.hidden), name=f"lstm{k + 1}")
         outs.append(rnn(seq)[:, -1])
       h = jnp.concatenate(outs, -1)
-    return nn.Dense(self.out_dim, name="temporal_out")(h)
+    return out(h)
 
 
 class StylePred(nn.Module):
@@ -263,8 +276,8 @@ class StylePred(nn.Module):
       raise ValueError("style_feature: this model has no style encoder (w/o SE)")
     return self.latent_head(self._spatial(frames), False)[0]
 
-  def _predict(self, frames, spatial, train: bool) -> dict:
-    f_t = self.temporal(frames)
+  def _predict(self, frames, spatial, train: bool, f_t=None) -> dict:
+    f_t = self.temporal(frames) if f_t is None else f_t
     out = {}
     if self.style_encoder:
       f_s, kl = self.latent_head(spatial, train)
@@ -283,15 +296,24 @@ class StylePred(nn.Module):
     chex.assert_axis_dimension(frames, 2, self.layout.dim)
     return self._predict(frames, self._spatial(frames) if self.style_encoder else None, train)
 
-  # Rollout contract (stylepred_jax/rollout.py). The carry is the window and, for
-  # the transformer encoder, its per-frame encodings: sliding the window encodes
-  # only the new frame. Exact: `step` equals `__call__` on the window.
+  # Rollout contract (stylepred_jax/rollout.py). The carry is the window, for
+  # the transformer encoder its per-frame encodings (sliding the window encodes
+  # only the new frame), and with fast kernels from `kernels.PIPELINE_MIN_HIDDEN`
+  # on the temporal encoder's in-flight LSTM states of the next windows
+  # (`kernels.pipeline_step`). Exact: `step` equals `__call__` on the window
+  # (to float rounding with the pipeline, bit for bit without it).
+  @property
+  def _pipelines_lstm(self) -> bool:
+    return self.kernels == "fast" and self.lstm_hidden >= kern.PIPELINE_MIN_HIDDEN
+
   def init_carry(self, seed):
     chex.assert_rank(seed, 3)
     window = seed[:, -self.num_cond:]
     carry = {"window": window}
     if self._caches_style:
       carry["style"] = self.style(window)
+    if self._pipelines_lstm:
+      carry["lstm"] = self.temporal(window, pipeline="init")
     return carry
 
   def step(self, carry, train: bool = False):
@@ -300,12 +322,16 @@ class StylePred(nn.Module):
       spatial = carry["style"].reshape(w.shape[0], -1)
     else:
       spatial = self._spatial(w) if self.style_encoder else None
-    out = self._predict(w, spatial, train)
+    f_t = None
+    if self._pipelines_lstm:
+      f_t, lstm = self.temporal(w, carry["lstm"], pipeline="step")
+      carry = dict(carry, lstm=lstm)
+    out = self._predict(w, spatial, train, f_t)
     return out["pred"], carry, dict(out, last=w[:, -1])
 
   def feed(self, carry, frame):
     frame = frame[:, None].astype(carry["window"].dtype)
-    new = {"window": jnp.concatenate([carry["window"][:, 1:], frame], 1)}
+    new = dict(carry, window=jnp.concatenate([carry["window"][:, 1:], frame], 1))
     if self._caches_style:
       new["style"] = jnp.concatenate([carry["style"][:, 1:], self.style(frame)], 1)
     return new
