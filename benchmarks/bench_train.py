@@ -1,6 +1,6 @@
 """Speed of the paper-size model against this machine's floor (docs/performance.md).
 
-  python benchmarks/bench_train.py [--steps 20] [--kernels fast|plain] [--unroll 10]
+  python benchmarks/bench_train.py [--steps 20] [--kernels fast|plain] [--unroll 10] [--no_pipeline]
 
 Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
 81-D Xia frame (25 joints), random frames. Prints, for the train step (batch
@@ -12,10 +12,13 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
     (recurrent LSTM matmuls and their two backward shapes, the GMM layer; the
     small rest at the best measured rate). Each window is re-encoded from a
     zero LSTM state, so the first cell step of each LSTM has no recurrent
-    matmul: 3 recurrent matmuls per window for N = 5, not 5. Two floors: the
+    matmul: 3 recurrent matmuls per window for N = 5, not 5. Three floors: the
     style encoder re-encoding all N frames per step (the count the project
-    first published), and encoding each new frame once (what the frame cache
-    in `StylePred.feed` does); the fraction reached is floor / time;
+    first published); encoding each new frame once (what the frame cache
+    in `StylePred.feed` does); and the second again with the recurrent products at
+    the shapes the paper-size rollout runs them (`kernels.pipeline_step`: one
+    product of (L - 1) B rows per LSTM and step, whose measured rate is higher
+    than at B rows). The fraction reached is floor / time;
   * compiled temp memory (XLA memory analysis) and the process's peak RSS;
   * train steps/s of the CPU-sized synthetic main job (`configs/synthetic.py`);
   * `rnn <name>`: a train step of each recurrent baseline (Martinez protocol shapes,
@@ -41,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from stylepred_jax.configs import base as base_config  # noqa: E402
 from stylepred_jax.layout import paper_layout  # noqa: E402
-from stylepred_jax.models import build_model  # noqa: E402
+from stylepred_jax.models import build_model, kernels  # noqa: E402
 from stylepred_jax.rollout import make_predict_fn  # noqa: E402
 from stylepred_jax.train_step import RunLength, create_train_state, make_optimizer, make_train_step  # noqa: E402
 
@@ -76,10 +79,13 @@ def matmul_seconds(m: int, k: int, n: int) -> float:
   return _RATES[(m, k, n)]
 
 
-def groups(m, layout, batch: int, frames_encoded: int) -> dict[str, tuple[float, tuple[int, int, int]]]:
+def groups(m, layout, batch: int, frames_encoded: int,
+           pipelined: bool = False) -> dict[str, tuple[float, tuple[int, int, int]]]:
   """Forward matmul FLOPs of one prediction step by group, with the shape that sets its rate.
 
   `frames_encoded`: frames the style encoder encodes per step (N, or 1 with the cache).
+  `pipelined`: the recurrent products at the shapes `kernels.pipeline_step` runs them
+  (one product of (L - 1) * batch rows per LSTM) instead of one per window and step.
   """
   n, j = m.num_cond, len(layout.token_joints)
   d, q, h = m.token_dim, m.qkv_dim, m.num_heads
@@ -88,8 +94,11 @@ def groups(m, layout, batch: int, frames_encoded: int) -> dict[str, tuple[float,
   lat = m.num_components * m.latent_dim + m.num_components
   l1, l2 = (n + 1) // 2, n // 2
   recurrent = (l1 - 1) + (l2 - 1)                             # zero-state first steps
-  out = {"lstm_recurrent": (2.0 * batch * recurrent * lh * 4 * lh, (batch, lh, 4 * lh)),
-         "gmm": (2.0 * batch * n * j * d * lat, (batch, n * j * d, lat))}
+  out = {"lstm_recurrent": (2.0 * batch * recurrent * lh * 4 * lh, (batch, lh, 4 * lh))}
+  if pipelined:
+    out = {f"lstm{k}_recurrent": (2.0 * batch * (steps - 1) * lh * 4 * lh, ((steps - 1) * batch, lh, 4 * lh))
+           for k, steps in ((1, l1), (2, l2)) if steps > 1}
+  out["gmm"] = (2.0 * batch * n * j * d * lat, (batch, n * j * d, lat))
   rest = 2 * n * lin * 4 * lh + 2 * 2 * lh * m.temporal_dim   # LSTM inputs, F_t
   f = frames_encoded * j
   rest += 2 * f * (3 * 3 * q + q * d) + 2 * 2 * f * h * j * hd   # fused QKV, W^O, scores, sum
@@ -250,11 +259,15 @@ def main():
   ap.add_argument("--kernels", default="fast", choices=("fast", "plain"))
   ap.add_argument("--no_cache", action="store_true",
                   help="roll out as a window model (re-encode all N frames per step)")
+  ap.add_argument("--no_pipeline", action="store_true",
+                  help="LSTMs re-run per window in the rollout (kernels.PIPELINE_MIN_HIDDEN off)")
   ap.add_argument("--skip_main_job", action="store_true")
   ap.add_argument("--skip_rnn", action="store_true", help="no lines for the RNN baselines")
   ap.add_argument("--loop_steps", type=int, default=200, help="steps of each loop measurement (0: skip)")
   args = ap.parse_args()
 
+  if args.no_pipeline:
+    kernels.PIPELINE_MIN_HIDDEN = 2**31
   cfg = base_config.get_base_config()
   cfg.model.lstm_hidden = args.lstm_hidden
   cfg.model.kernels = args.kernels
@@ -294,19 +307,26 @@ def main():
   fl_train_1 = floor_seconds(groups(model, layout, tb, 1), True, k)
   fl_roll_n = floor_seconds(groups(model, layout, rb, n), False, args.horizon)
   fl_roll_1 = floor_seconds(groups(model, layout, rb, 1), False, args.horizon)
+  piped = (model.stateful and model.kernels == "fast"
+           and model.lstm_hidden >= kernels.PIPELINE_MIN_HIDDEN)
+  fl_train_p = floor_seconds(groups(model, layout, tb, 1, piped), True, k)
+  fl_roll_p = floor_seconds(groups(model, layout, rb, 1, piped), False, args.horizon)
   rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
   h = args.lstm_hidden
 
   print(f"device: {jax.devices()[0].device_kind} x{jax.device_count()}  jax {jax.__version__}  "
-        f"kernels={args.kernels}{' no_cache' if args.no_cache else ''}")
+        f"kernels={args.kernels}{' no_cache' if args.no_cache else ''}"
+        f"{' no_pipeline' if args.no_pipeline else ''}")
   print(f"model: paper size, lstm_hidden={h}, {nparams / 1e6:.2f} M params, frame 81-D (25 joints), N={n}")
   print(f"train  : batch {tb}, K={k}: {1 / dt_train:.2f} steps/s ({dt_train * 1e3:.1f} ms/step); "
-        f"floor {fl_train_n * 1e3:.0f} ms (N frames encoded) / {fl_train_1 * 1e3:.0f} ms (1 frame): "
-        f"{dt_train / fl_train_n:.2f}x / {dt_train / fl_train_1:.2f}x the floor; "
+        f"floor {fl_train_n * 1e3:.0f} ms (N frames encoded) / {fl_train_1 * 1e3:.0f} ms (1 frame) / "
+        f"{fl_train_p * 1e3:.0f} ms (1 frame, products at the shapes run): "
+        f"{dt_train / fl_train_n:.2f}x / {dt_train / fl_train_1:.2f}x / {dt_train / fl_train_p:.2f}x the floor; "
         f"compiled temp {train_mem:.0f} MiB")
   print(f"rollout: batch {rb} x {args.horizon} steps: {dt_roll * 1e3:.0f} ms, "
         f"{rb * args.horizon / dt_roll:.0f} sequence-steps/s; floor {fl_roll_n * 1e3:.0f} ms / "
-        f"{fl_roll_1 * 1e3:.0f} ms: {dt_roll / fl_roll_n:.2f}x / {dt_roll / fl_roll_1:.2f}x the floor; "
+        f"{fl_roll_1 * 1e3:.0f} ms / {fl_roll_p * 1e3:.0f} ms: {dt_roll / fl_roll_n:.2f}x / "
+        f"{dt_roll / fl_roll_1:.2f}x / {dt_roll / fl_roll_p:.2f}x the floor; "
         f"compiled temp {roll_mem:.0f} MiB")
   for shape in ((tb, h, 4 * h), (tb, 4 * h, h), (h, tb, 4 * h), (rb, h, 4 * h)):
     print(f"matmul : {shape[0]}x{shape[1]}x{shape[2]}: "

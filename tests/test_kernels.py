@@ -141,7 +141,7 @@ def test_pipelined_lstms_equal_window_lstms(n):
     assert _max_err(gw, gp) < 1e-5
 
 
-@pytest.mark.parametrize("num_cond", [2, 3, 5, 6])
+@pytest.mark.parametrize("num_cond", [5, 6])   # LSTM_1 carries a state; both do (kernel test: N 2-7)
 def test_pipelined_rollout_equals_window_rollout(monkeypatch, num_cond):
   """The model's rollout with the LSTM pipeline in its carry == the window-model rollout,
   predictions and gradients, teacher forcing included; width 32 forced onto the pipeline."""
