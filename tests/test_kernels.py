@@ -86,14 +86,15 @@ def test_model_fast_equals_plain_and_loads_plain_params(over):
   assert _max_err(a, b) < 1e-5
 
 
-def test_cached_rollout_equals_window_rollout_and_gradients():
-  """The frame cache in the carry (one new frame encoded per step) == re-encoding each window."""
-  fast, _ = _models()
-  window = fast.clone(stateful=False)                    # the plain window-model rollout
-  seed = jax.random.normal(jax.random.PRNGKey(0), (3, 7, LAYOUT.dim))
+def _assert_rollout_equals_window_rollout(fast, num_cond: int):
+  """`fast`'s stateful rollout == the plain window-model rollout of the same module (each
+  window re-encoded): predictions, recon and kl (deterministic and sampled), and gradients,
+  with teacher forcing on a random mask."""
+  window = fast.clone(stateful=False)
+  seed = jax.random.normal(jax.random.PRNGKey(0), (3, num_cond + 2, LAYOUT.dim))
   teacher = jax.random.normal(jax.random.PRNGKey(1), (3, 6, LAYOUT.dim))
   mask = jax.random.bernoulli(jax.random.PRNGKey(2), 0.5, (3, 6))
-  params = fast.init(jax.random.PRNGKey(3), seed[:, :5])["params"]
+  params = fast.init(jax.random.PRNGKey(3), seed[:, :num_cond])["params"]
 
   def run(m, p, train):
     preds, aux = rollout(m, p, seed, 6, train=train, rng=jax.random.PRNGKey(4),
@@ -103,6 +104,14 @@ def test_cached_rollout_equals_window_rollout_and_gradients():
     assert _max_err(run(fast, params, train), run(window, params, train)) < 1e-5
   g = lambda m: jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0])))(params)
   assert _max_err(g(fast), g(window)) < 1e-5
+
+
+def test_cached_rollout_equals_window_rollout_and_gradients():
+  """The frame cache in the carry (one new frame encoded per step) == re-encoding each window."""
+  fast, _ = _models()
+  assert "lstm" not in fast.apply(fast.init(jax.random.PRNGKey(3), jnp.zeros((1, 5, LAYOUT.dim))),
+                                  jnp.zeros((2, 5, LAYOUT.dim)), method="init_carry")
+  _assert_rollout_equals_window_rollout(fast, 5)
 
 
 def test_predict_fn_traces_once():
@@ -149,17 +158,4 @@ def test_pipelined_rollout_equals_window_rollout(monkeypatch, num_cond):
   fast, _ = _models(num_cond=num_cond)
   assert "lstm" in fast.apply(fast.init(jax.random.PRNGKey(3), jnp.zeros((1, num_cond, LAYOUT.dim))),
                               jnp.zeros((2, num_cond, LAYOUT.dim)), method="init_carry")
-  window = fast.clone(stateful=False)
-  seed = jax.random.normal(jax.random.PRNGKey(0), (3, num_cond + 1, LAYOUT.dim))
-  teacher = jax.random.normal(jax.random.PRNGKey(1), (3, 6, LAYOUT.dim))
-  mask = jax.random.bernoulli(jax.random.PRNGKey(2), 0.5, (3, 6))
-  params = fast.init(jax.random.PRNGKey(3), seed[:, :num_cond])["params"]
-
-  def run(m, p, train):
-    preds, aux = rollout(m, p, seed, 6, train=train, rng=jax.random.PRNGKey(4),
-                         teacher=teacher, teacher_mask=mask)
-    return preds, aux["recon"], aux["kl"]
-  for train in (False, True):
-    assert _max_err(run(fast, params, train), run(window, params, train)) < 1e-5
-  g = lambda m: jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0])))(params)
-  assert _max_err(g(fast), g(window)) < 1e-5
+  _assert_rollout_equals_window_rollout(fast, num_cond)
