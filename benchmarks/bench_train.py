@@ -307,8 +307,7 @@ def main():
   fl_train_1 = floor_seconds(groups(model, layout, tb, 1), True, k)
   fl_roll_n = floor_seconds(groups(model, layout, rb, n), False, args.horizon)
   fl_roll_1 = floor_seconds(groups(model, layout, rb, 1), False, args.horizon)
-  piped = (model.stateful and model.kernels == "fast"
-           and model.lstm_hidden >= kernels.PIPELINE_MIN_HIDDEN)
+  piped = model.stateful and model.pipelines_lstm
   fl_train_p = floor_seconds(groups(model, layout, tb, 1, piped), True, k)
   fl_roll_p = floor_seconds(groups(model, layout, rb, 1, piped), False, args.horizon)
   rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -94,12 +94,13 @@ def _body():
   out = {name: summ for name, summ, _, _ in measured[0]}
   emb = {name: x for name, _, _, x in measured[0]}
   res = {"windows_per_label": _W.value, "labels": list(ws.label_names), "models": out}
-  if len(measured[0]) == 2:
-    (a, _, pa, _), (b, _, pb, _) = measured[0]
-    res["paired"] = {f"{a} - {b}": style_space.paired(pa, pb, ws.clusters)}
+  per_seed = [style_space.paired(m[0][2], m[1][2], ws.clusters) for m in measured if len(m) == 2]
+  if per_seed:
+    (a, *_), (b, *_) = measured[0]
+    res["paired"] = {f"{a} - {b}": per_seed[0]}
   if pairs:
-    res["seeds"] = [{"models": {name: summ for name, summ, _, _ in m},
-                     "paired": style_space.paired(m[0][2], m[1][2], ws.clusters)} for m in measured]
+    res["seeds"] = [{"models": {name: summ for name, summ, _, _ in m}, "paired": d}
+                    for m, d in zip(measured, per_seed)]
     res["paired_over_seeds"] = {f"{a} - {b}": style_space.seed_paired(
         [m[0][2] for m in measured], [m[1][2] for m in measured], ws.clusters)}
   os.makedirs(FLAGS.workdir, exist_ok=True)

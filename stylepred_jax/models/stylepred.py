@@ -303,7 +303,8 @@ class StylePred(nn.Module):
   # (`kernels.pipeline_step`). Exact: `step` equals `__call__` on the window
   # (to float rounding with the pipeline, bit for bit without it).
   @property
-  def _pipelines_lstm(self) -> bool:
+  def pipelines_lstm(self) -> bool:
+    """Whether `step` runs the temporal encoder through `kernels.pipeline_step`."""
     return self.kernels == "fast" and self.lstm_hidden >= kern.PIPELINE_MIN_HIDDEN
 
   def init_carry(self, seed):
@@ -312,7 +313,7 @@ class StylePred(nn.Module):
     carry = {"window": window}
     if self._caches_style:
       carry["style"] = self.style(window)
-    if self._pipelines_lstm:
+    if self.pipelines_lstm:
       carry["lstm"] = self.temporal(window, pipeline="init")
     return carry
 
@@ -323,7 +324,7 @@ class StylePred(nn.Module):
     else:
       spatial = self._spatial(w) if self.style_encoder else None
     f_t = None
-    if self._pipelines_lstm:
+    if self.pipelines_lstm:
       f_t, lstm = self.temporal(w, carry["lstm"], pipeline="step")
       carry = dict(carry, lstm=lstm)
     out = self._predict(w, spatial, train, f_t)
