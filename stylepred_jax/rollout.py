@@ -94,7 +94,8 @@ def _model_fns(model: nn.Module, variables, seed_frames, train: bool):
 def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
             train: bool = False, rng: jax.Array | None = None,
             teacher: jnp.ndarray | None = None, teacher_mask: jnp.ndarray | None = None,
-            stop_feedback_grad: bool = False, probes: dict | None = None) -> tuple[jnp.ndarray, Any]:
+            stop_feedback_grad: bool = False, probes: dict | None = None,
+            unroll: int | bool = 1) -> tuple[jnp.ndarray, Any]:
   """Autoregressive rollout of `model` from `seed_frames`.
 
   Args:
@@ -110,6 +111,9 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
     probes: zero probes (`deferral_probes`) for a model's deferred products; their
       cotangents and aux["deferred"] (the products' inputs, stacked on axis 0 as
       the probes are) give the weights' gradients (`models/deferred.py`).
+    unroll: `lax.scan`'s unroll (True: the whole horizon as straight-line code, which the
+      paper-size training unroll runs faster; docs/performance.md). Same values, but the
+      compiler may round differently.
 
   Returns:
     predictions (B, horizon, D) and the model's per-step `aux` stacked on axis 1.
@@ -136,7 +140,7 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
       frame = jnp.where(x["mask"][:, None], x["teacher"], frame)
     return feed(carry, frame), (pred, aux)
 
-  _, (preds, aux) = jax.lax.scan(body, carry, xs)
+  _, (preds, aux) = jax.lax.scan(body, carry, xs, unroll=unroll)
   inputs = aux.pop("deferred", None)
   swap = lambda a: jnp.swapaxes(a, 0, 1) if a.ndim >= 2 else a
   aux = jax.tree_util.tree_map(swap, aux)

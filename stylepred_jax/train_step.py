@@ -126,7 +126,8 @@ def make_loss_fn(model: nn.Module, tcfg, loss: str = "paper") -> Callable:
       return joint_position_loss(pred, f[:, n:n + pred.shape[1]])
     preds, out = rollout(model, params, frames[:, :n], k, train=True, rng=model_rng,
                          teacher=frames[:, n:], teacher_mask=mask,
-                         stop_feedback_grad=not tcfg.backprop_through_feedback, probes=probes)
+                         stop_feedback_grad=not tcfg.backprop_through_feedback, probes=probes,
+                         unroll=bool(getattr(model, "unrolls_training_scan", False)))
     inputs = out.pop("deferred", None)
     value, terms = (mse_loss(preds, frames[:, n:]) if loss == "mse" else
                     motion_loss(dict(out, pred=preds), frames, n, weights))

@@ -202,3 +202,30 @@ def test_deferred_gradient_to_an_unknown_parameter_is_an_error():
   np.testing.assert_array_equal(deferred.add_into(grads, {"a": {"kernel": jnp.ones((2, 2))}})["a"]["kernel"], 2.0)
   with pytest.raises(KeyError, match="b/kernel"):
     deferred.add_into(grads, {"b": {"kernel": jnp.ones((2, 2))}})
+
+
+def test_unrolled_training_scan_equals_the_scan_loop(monkeypatch):
+  """The training unroll as straight-line code (`rollout(unroll=True)`, on with the pipeline:
+  `StylePred.unrolls_training_scan`) == the `lax.scan` loop: the paper loss's value, its terms
+  and every gradient, teacher forcing on a random mask; width 32 forced onto the pipeline."""
+  from stylepred_jax import train_step as ts
+  monkeypatch.setattr(kernels, "PIPELINE_MIN_HIDDEN", 0)
+  fast, _ = _models()
+  assert fast.unrolls_training_scan
+  n = fast.num_cond
+  frames = jax.random.normal(jax.random.PRNGKey(0), (3, n + 6, LAYOUT.dim))
+  params = fast.init(jax.random.PRNGKey(1), frames[:, :n])["params"]
+  mask = jax.random.bernoulli(jax.random.PRNGKey(3), 0.5, (3, 6))
+  args = (frames, mask, jax.random.PRNGKey(4), jax.random.PRNGKey(5))
+
+  def run():                                  # a new loss_fn: jax caches traces per function
+    loss_fn = ts.make_loss_fn(fast, get_base_config().train)
+    jaxpr = jax.make_jaxpr(loss_fn)(params, *args).jaxpr
+    loops = [e.params["unroll"] for e in jaxpr.eqns if e.primitive.name == "scan"]
+    return loops, ts.value_and_grad(fast, loss_fn, params, *args)
+  loops_unrolled, (v1, g1) = run()
+  monkeypatch.setattr(type(fast), "unrolls_training_scan", property(lambda self: False))
+  loops_scan, (v0, g0) = run()
+  assert loops_unrolled in ([6], [True]) and loops_scan == [1]     # the unroll's one scan
+  assert _max_err(v0, v1) < 1e-6
+  assert _max_err(g0, g1) < 1e-6

@@ -9,7 +9,8 @@ as plain `jax.numpy` arranged for XLA:CPU, on parameter trees that are
   step of each LSTM has no recurrent matmul and no forget gate, and the two
   LSTMs advance in lock-step: at step t both read one frame, so their
   recurrent matmuls are one batched `dot_general` over a stacked weight.
-  From width `NT_MIN_HIDDEN` on, those products run as NT dots (`_recurrent`).
+  From width `NT_MIN_HIDDEN` on and below `NT_MAX_ROWS` rows, those products
+  run as NT dots (`_recurrent`).
   Equal to `flax.linen.RNN(OptimizedLSTMCell)` run on frames 1, 3, 5, ... and
   2, 4, ... (tests/test_kernels.py).
 * `pipeline_init` / `pipeline_step`: the same encoder inside a rollout, where
@@ -98,9 +99,12 @@ def _transposed(w: jnp.ndarray) -> jnp.ndarray:
   return jax.lax.optimization_barrier(jnp.swapaxes(jax.lax.stop_gradient(w), -1, -2))
 
 
-# From this hidden size on, the recurrent products run as NT dots (`_recurrent`): measured
-# 1.4-2x faster at H = 512 and 1024 on XLA:CPU, slower at H = 256 (docs/performance.md).
+# The recurrent products run as NT dots (`_recurrent`) from this hidden size on and below
+# NT_MAX_ROWS rows: there they measured 1.4-2x faster on XLA:CPU (slower at H = 256); from 64
+# rows on the plain product is as fast and needs no transposed copy of the weight, which a
+# train step would make afresh each step (docs/performance.md).
 NT_MIN_HIDDEN = 512
+NT_MAX_ROWS = 64
 
 
 def _lstm_plan(n: int) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -120,8 +124,9 @@ def _cell(z: jnp.ndarray, c: jnp.ndarray):
   return c, o * jnp.tanh(c)
 
 
-def _rec_fn(hid: int, nt_dots: bool | None):
-  nt = hid >= NT_MIN_HIDDEN if nt_dots is None else nt_dots
+def _rec_fn(hid: int, nt_dots: bool | None, rows: int):
+  """The recurrent product h @ w for `rows` rows: an NT dot or the plain one (same values)."""
+  nt = (hid >= NT_MIN_HIDDEN and rows < NT_MAX_ROWS) if nt_dots is None else nt_dots
   return (lambda h, w: _recurrent(h, w, _transposed(w))) if nt else (
       lambda h, w: jnp.einsum("...bh,...hg->...bg", h, w))
 
@@ -142,7 +147,7 @@ def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
   wi1, wh1, b1 = _fused(lstm1)
   wi2, wh2, b2 = _fused(lstm2)
   hid = wh1.shape[0]
-  rec = _rec_fn(hid, nt_dots)
+  rec = _rec_fn(hid, nt_dots, x.shape[0])
   # Input projections of every frame at once (tiny: I = 6), biases folded in.
   z1 = jnp.einsum("bti,ig->btg", x[:, 0::2], wi1) + b1                # (B, L1, 4H)
   z2 = jnp.einsum("bti,ig->btg", x[:, 1::2], wi2) + b2                # (B, L2, 4H)
@@ -184,7 +189,7 @@ def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
       continue
     wi, wh, b = _fused(tree)
     hid = wh.shape[0]
-    rec = _rec_fn(hid, False if nt_dots is None else nt_dots)   # plain: no transposed copy for one product
+    rec = _rec_fn(hid, False if nt_dots is None else nt_dots, x.shape[0])   # plain: no transposed copy for one product
     hs, cs = [], []
     for j in range(steps - 2):
       v = steps - 3 - j
@@ -230,7 +235,8 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
     z = jnp.einsum("bti,ig->btg", x[:, steps + o:2 * steps - 1 + o], wi) + b    # steps 1 .. L-1
     c0, h0 = _first(x[:, steps - 2 + o] @ wi + b, hid)                          # step 0, window s+L-2
     hp, cp = (h0, *st[0]) if st else (h0,), (c0, *st[1]) if st else (c0,)
-    r = product(k, jnp.concatenate(hp) if len(hp) > 1 else h0, wh, _rec_fn(hid, nt_dots))  # ((L-1) B, 4H)
+    rows = (steps - 1) * bsz
+    r = product(k, jnp.concatenate(hp) if len(hp) > 1 else h0, wh, _rec_fn(hid, nt_dots, rows))  # (rows, 4H)
     cs, hs = zip(*[_cell(z[:, t] + r[t * bsz:(t + 1) * bsz], cp[t]) for t in range(steps - 1)])
     outs.append(hs[-1])
     new.append((hs[:-1], cs[:-1]) if steps > 2 else None)

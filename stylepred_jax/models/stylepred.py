@@ -313,7 +313,7 @@ class StylePred(nn.Module):
     """Whether `step` runs the temporal encoder through `kernels.pipeline_step`.
 
     The one switch of the paths that change float rounding (the pipeline, the deferred
-    weight gradients, the one-frame seed encoding): off below `kernels.PIPELINE_MIN_HIDDEN`,
+    weight gradients, the one-frame seed encoding, the unrolled training scan): off below `kernels.PIPELINE_MIN_HIDDEN`,
     so the `:cpu` runs stay bit-identical to the code that made them."""
     return self.kernels == "fast" and self.lstm_hidden >= kern.PIPELINE_MIN_HIDDEN
 
@@ -323,6 +323,12 @@ class StylePred(nn.Module):
     the unroll (`models/deferred.py`); on with the pipeline, so the `:cpu` runs are unchanged,
     and only for the stateful rollout, whose `step` marks the products."""
     return self.stateful and self.pipelines_lstm
+
+  @property
+  def unrolls_training_scan(self) -> bool:
+    """Whether the training unroll's scan runs as straight-line code (`rollout(unroll=True)`):
+    ~7 % off the paper-size train step and ~16 % of its temp memory (docs/performance.md)."""
+    return self.pipelines_lstm
 
   def deferred_param_grads(self, dw: dict) -> dict:
     """`deferred.weight_grads`'s products, placed in this model's parameter tree."""
