@@ -189,7 +189,8 @@ def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
       continue
     wi, wh, b = _fused(tree)
     hid = wh.shape[0]
-    rec = _rec_fn(hid, False if nt_dots is None else nt_dots, x.shape[0])   # plain: no transposed copy for one product
+    # plain by default: no transposed weight copy for one product
+    rec = _rec_fn(hid, False if nt_dots is None else nt_dots, x.shape[0])
     hs, cs = [], []
     for j in range(steps - 2):
       v = steps - 3 - j

@@ -313,8 +313,9 @@ class StylePred(nn.Module):
     """Whether `step` runs the temporal encoder through `kernels.pipeline_step`.
 
     The one switch of the paths that change float rounding (the pipeline, the deferred
-    weight gradients, the one-frame seed encoding, the unrolled training scan): off below `kernels.PIPELINE_MIN_HIDDEN`,
-    so the `:cpu` runs stay bit-identical to the code that made them."""
+    weight gradients, the one-frame seed encoding, the unrolled training scan): off below
+    `kernels.PIPELINE_MIN_HIDDEN`, so the `:cpu` runs stay bit-identical to the code that
+    made them."""
     return self.kernels == "fast" and self.lstm_hidden >= kern.PIPELINE_MIN_HIDDEN
 
   @property
