@@ -346,7 +346,7 @@ def main():
 
   tb, rb = args.train_batch, args.rollout_batch
   piped = model.stateful and model.pipelines_lstm
-  deferred = model.stateful and model.defers_weight_grads
+  deferred = model.defers_weight_grads
   train_floors = [lambda: floor_seconds(groups(model, layout, tb, n), True, k),
                   lambda: floor_seconds(groups(model, layout, tb, 1), True, k),
                   lambda: floor_seconds(groups(model, layout, tb, 1, piped), True, k, deferred)]
