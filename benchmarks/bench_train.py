@@ -1,7 +1,7 @@
 """Speed of the paper-size model against this machine's floor (docs/performance.md).
 
   python benchmarks/bench_train.py [--steps 20] [--rounds 5] [--kernels fast|plain] [--unroll 10]
-      [--no_pipeline] [--no_defer]
+      [--no_pipeline] [--no_defer] [--no_reuse_host_memory]
 
 Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
 81-D Xia frame (25 joints), random frames. Prints, for the train step (batch
@@ -27,6 +27,9 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
     its timings), then re-measures every matmul rate; the line gives the medians
     and each round's factor;
   * compiled temp memory (XLA memory analysis) and the process's peak RSS;
+  * minor page faults per train step and per rollout: with `host.reuse_host_memory`
+    (on, as in the experiment mains; `--no_reuse_host_memory` for JAX's defaults) XLA's
+    temp buffers stay mapped and the count is ~0;
   * train steps/s of the CPU-sized synthetic main job (`configs/synthetic.py`);
   * `rnn <name>`: a train step of each recurrent baseline (Martinez protocol shapes,
     hidden 256 and 1024) against its own floor;
@@ -50,6 +53,7 @@ import jax.numpy as jnp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from stylepred_jax import host  # noqa: E402
 from stylepred_jax.configs import base as base_config  # noqa: E402
 from stylepred_jax.layout import paper_layout  # noqa: E402
 from stylepred_jax.models import build_model, kernels  # noqa: E402
@@ -290,10 +294,14 @@ def main():
   ap.add_argument("--no_defer", action="store_true",
                   help="weight gradients per unrolled step (models/deferred.py off)")
   ap.add_argument("--rounds", type=int, default=5, help="paired rounds of work and floor")
+  ap.add_argument("--no_reuse_host_memory", action="store_true",
+                  help="JAX's and glibc's defaults (config.reuse_host_memory=False; host.py)")
   ap.add_argument("--skip_main_job", action="store_true")
   ap.add_argument("--skip_rnn", action="store_true", help="no lines for the RNN baselines")
   ap.add_argument("--loop_steps", type=int, default=200, help="steps of each loop measurement (0: skip)")
   args = ap.parse_args()
+  # As the experiment mains run (config.reuse_host_memory), before any JAX computation.
+  hostmem = {} if args.no_reuse_host_memory else host.reuse_host_memory()
 
   if args.no_pipeline:
     kernels.PIPELINE_MIN_HIDDEN = 2**31
@@ -355,6 +363,12 @@ def main():
                  lambda: floor_seconds(groups(model, layout, rb, 1, piped), False, args.horizon)]
   dt_train, fl_train, fac_train = paired_rounds(train_work, train_floors, args.rounds)
   dt_roll, fl_roll, fac_roll = paired_rounds(roll_work, roll_floors, args.rounds)
+  faults = {}
+  for name, work in (("train", train_call), ("rollout", lambda: roll_jit(box[0].params, seeds))):
+    f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(3):
+      jax.block_until_ready(work())
+    faults[name] = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0) / 3
   rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
   h = args.lstm_hidden
 
@@ -366,14 +380,16 @@ def main():
 
   print(f"device: {jax.devices()[0].device_kind} x{jax.device_count()}  jax {jax.__version__}  "
         f"kernels={args.kernels}{' no_cache' if args.no_cache else ''}"
-        f"{' no_pipeline' if args.no_pipeline else ''}{' no_defer' if args.no_defer else ''}")
+        f"{' no_pipeline' if args.no_pipeline else ''}{' no_defer' if args.no_defer else ''}  "
+        f"host memory reused: {all(hostmem.values()) if hostmem else False}")
   print(f"model: paper size, lstm_hidden={h}, {nparams / 1e6:.2f} M params, frame 81-D (25 joints), N={n}")
   print("floors: N frames encoded / 1 frame / 1 frame with the products at the shapes run")
   print(f"train  : batch {tb}, K={k}: {1 / dt_train:.2f} steps/s ({dt_train * 1e3:.1f} ms/step); "
-        f"{factors(fl_train, fac_train)}; compiled temp {train_mem:.0f} MiB")
+        f"{factors(fl_train, fac_train)}; compiled temp {train_mem:.0f} MiB; "
+        f"{faults['train']:.0f} page faults/step")
   print(f"rollout: batch {rb} x {args.horizon} steps: {dt_roll * 1e3:.0f} ms, "
         f"{rb * args.horizon / dt_roll:.0f} sequence-steps/s; {factors(fl_roll, fac_roll)}; "
-        f"compiled temp {roll_mem:.0f} MiB")
+        f"compiled temp {roll_mem:.0f} MiB; {faults['rollout']:.0f} page faults/call")
   for shape in ((tb, h, 4 * h), (tb, 4 * h, h), (h, tb, 4 * h), (rb, h, 4 * h)):
     print(f"matmul : {shape[0]}x{shape[1]}x{shape[2]}: "
           f"{2 * shape[0] * shape[1] * shape[2] / matmul_seconds(*shape) / 1e9:.0f} GFLOP/s")

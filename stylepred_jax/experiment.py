@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from absl import logging
 
-from stylepred_jax import loop, parallel, workdir as wd
+from stylepred_jax import host, loop, parallel, workdir as wd
 from stylepred_jax.checkpoint import Checkpointer, best_checkpointer, restore_selected_params, tracks_best
 from stylepred_jax.config_check import validate
 from stylepred_jax.plugins import load_imports
@@ -94,6 +94,8 @@ def setup(config, workdir: str | None = None) -> Experiment:
   load_imports(config)
   validate(config)
   enable_compile_cache(config)
+  if config.get("reuse_host_memory", True):
+    host.reuse_host_memory()
   dataset = build_dataset(config.data)
   check_layout_matches(config.data.layout, dataset.layout, config.data.name)
   if dataset.missing_files:

@@ -1,0 +1,74 @@
+"""Host memory for XLA:CPU executions: reuse it instead of faulting it in afresh (docs/performance.md).
+
+XLA:CPU allocates each execution's temp buffer anew (the paper-size train step:
+160 MB). With asynchronous dispatch it does so on a worker thread, whose glibc
+arena cannot hold a block that large, so glibc maps it with `mmap` and unmaps
+it after: every step then faults its whole temp buffer in again, page by page
+(39 k minor faults, ~70 ms of system time a step). `reuse_host_memory` runs
+executions on the calling thread (`jax_cpu_enable_async_dispatch=False`) and
+tells glibc to serve large blocks from its main heap and keep freed memory
+(`mallopt`), so from the second step on the buffer is already mapped.
+
+Process-wide, and only in effect when called before JAX creates its CPU
+backend (the dispatch setting is read then); the experiment mains call it
+through `config.reuse_host_memory` (`experiment.setup`). It changes no
+computation: results are bit-identical either way.
+"""
+from __future__ import annotations
+
+import ctypes
+import sys
+
+import jax
+from absl import logging
+
+_M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4     # glibc's mallopt parameters (<malloc.h>)
+_KEEP_BYTES = 1 << 30                       # freed memory glibc keeps at the top of its heap
+
+_applied: dict[str, bool] | None = None
+
+
+def _glibc():
+  if not sys.platform.startswith("linux"):
+    return None
+  try:
+    libc = ctypes.CDLL(None)
+    libc.gnu_get_libc_version                # only glibc has it (not musl)
+    return libc
+  except (OSError, AttributeError):
+    return None
+
+
+def backend_started() -> bool:
+  """Whether JAX has created its backends (after which the dispatch setting is fixed)."""
+  try:
+    from jax._src import xla_bridge
+    return bool(xla_bridge.backends_are_initialized())
+  except (ImportError, AttributeError):   # a JAX without the query: assume the worst
+    return True
+
+
+def reuse_host_memory() -> dict[str, bool]:
+  """Keep XLA:CPU's temp buffers mapped across executions; returns what took effect.
+
+  `{"heap": glibc now keeps large blocks in its heap, "sync_dispatch": executions
+  run on the calling thread}`. Idempotent. Where glibc is absent (macOS, musl)
+  or JAX's backend already exists, nothing is changed (both False, logged):
+  either part alone leaves the faults.
+  """
+  global _applied
+  if _applied is not None:
+    return dict(_applied)
+  libc = _glibc()
+  if backend_started() or libc is None:
+    # Without both parts nothing is gained: async dispatch maps the buffer afresh anyway.
+    logging.info("reuse_host_memory: not applied (%s)", "JAX's CPU backend already exists"
+                 if libc is not None else "no glibc in this process")
+    _applied = {"heap": False, "sync_dispatch": False}
+    return dict(_applied)
+  heap = libc.mallopt(_M_MMAP_MAX, 0) == 1 and libc.mallopt(_M_TRIM_THRESHOLD, _KEEP_BYTES) == 1
+  jax.config.update("jax_cpu_enable_async_dispatch", False)
+  _applied = {"heap": bool(heap), "sync_dispatch": True}
+  logging.info("reuse_host_memory: CPU dispatch synchronous; glibc keeps large blocks in its "
+               "heap (%s)", "applied" if heap else "mallopt refused")
+  return dict(_applied)
