@@ -8,7 +8,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1] / "stylepred_jax"
 # Lowest first; a module may import its own layer and the ones below (docs/architecture.md).
 LAYERS = [
     ("base", ("errors", "io_util", "log_util", "layout", "rotations", "plugins", "parallel",
-              "configs", "workdir", "registry")),
+              "host", "configs", "workdir", "registry")),
     ("metrics", ("metrics", "losses")),
     ("data", ("data",)),
     ("models", ("models", "rollout", "train_step", "checkpoint")),
