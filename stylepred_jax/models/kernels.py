@@ -119,8 +119,14 @@ def _first(z: jnp.ndarray, hid: int):
 
 
 def _cell(z: jnp.ndarray, c: jnp.ndarray):
+  """One LSTM cell step from its gate pre-activations z = x W_in + b + h W_rec.
+
+  The barrier makes XLA:CPU write c' once and read it for h': without it, the h'
+  fusion recomputes c' and so three of the gates' transcendentals (same bits
+  either way; ~2 % of the paper-size rollout, docs/performance.md).
+  """
   i, f, g, o = _gates(z)
-  c = f * c + i * g
+  c = jax.lax.optimization_barrier(f * c + i * g)
   return c, o * jnp.tanh(c)
 
 
