@@ -50,12 +50,16 @@ def test_interleaved_lstms_equal_flax_rnn(n, nt_dots):
   assert _max_err(gp, gf) < 1e-5
 
 
+@pytest.mark.parametrize("dot_vjp", [False, True])
 @pytest.mark.parametrize("scale", ["head", "model"])
-def test_joint_attention_equals_flax_attention(scale):
-  """Folded embedding + QKV and the einsum attention == Dense + MultiHeadDotProductAttention."""
+def test_joint_attention_equals_flax_attention(scale, dot_vjp):
+  """Folded embedding + QKV and the einsum attention == Dense + MultiHeadDotProductAttention,
+  values and gradients (to the parameters and the frames), with the token projection's
+  gradient by autodiff or as products (`kernels._project_dot_vjp`, whose forward is the same
+  bits)."""
   frames = jax.random.normal(jax.random.PRNGKey(0), (3, 5, LAYOUT.dim))
   plain = sp.StyleEncoder(LAYOUT, scale=scale, kernels="plain")
-  fast = sp.StyleEncoder(LAYOUT, scale=scale, kernels="fast")
+  fast = sp.StyleEncoder(LAYOUT, scale=scale, kernels="fast", dot_vjp=dot_vjp)
   params = plain.init(jax.random.PRNGKey(1), frames)["params"]
   params = jax.tree_util.tree_map(lambda p: p + 0.1 * jax.random.normal(jax.random.PRNGKey(2), p.shape),
                                   params)
@@ -65,6 +69,8 @@ def test_joint_attention_equals_flax_attention(scale):
   assert _max_err(f(plain)(params, frames), f(fast)(params, frames)) < 1e-5
   g = lambda m: jax.grad(lambda p, x: jnp.sum(jnp.sin(f(m)(p, x))), argnums=(0, 1))(params, frames)
   assert _max_err(g(plain), g(fast)) < 1e-5
+  other = fast.clone(dot_vjp=not dot_vjp)
+  np.testing.assert_array_equal(f(fast)(params, frames), f(other)(params, frames))
 
 
 def _models(**over):

@@ -265,8 +265,40 @@ def attention_param_tree(key: jax.Array, num_heads: int, qkv_dim: int, out_dim: 
   return tree
 
 
+def _project(tok: jnp.ndarray, w_tok: jnp.ndarray, b_tok: jnp.ndarray) -> jnp.ndarray:
+  """b_tok + tok @ w_tok for a C = 3 contraction, as a sum of broadcast products (one loop)."""
+  return b_tok + sum(tok[..., c:c + 1] * w_tok[c] for c in range(tok.shape[-1]))
+
+
+@jax.custom_vjp
+def _project_dot_vjp(tok, w_tok, b_tok):
+  """`_project` whose backward is two products over all rows instead of reductions.
+
+  Autodiff of the broadcast form reduces the 96-wide cotangent once per input
+  channel (three slow row reductions for d tok); here d tok = g w_tokᵀ and
+  d w_tok = tokᵀ g. Same values up to float rounding.
+  """
+  return _project(tok, w_tok, b_tok)
+
+
+def _project_fwd(tok, w_tok, b_tok):
+  return _project(tok, w_tok, b_tok), (tok, w_tok, b_tok.shape)
+
+
+def _project_bwd(res, g):
+  tok, w_tok, b_shape = res
+  rows = g.reshape(-1, g.shape[-1])
+  d_tok = (rows @ w_tok.T).reshape(tok.shape)
+  d_w = tok.reshape(-1, tok.shape[-1]).T @ rows
+  return d_tok, d_w, g.reshape((-1,) + b_shape).sum(0)
+
+
+_project_dot_vjp.defvjp(_project_fwd, _project_bwd)
+
+
 def joint_attention(tok: jnp.ndarray, embed_kernel: jnp.ndarray, embed_bias: jnp.ndarray,
-                    joint_embed: jnp.ndarray, attn: Mapping, scale: float) -> jnp.ndarray:
+                    joint_embed: jnp.ndarray, attn: Mapping, scale: float,
+                    dot_vjp: bool = False) -> jnp.ndarray:
   """Self-attention over joint tokens, with the token embedding folded into Q/K/V.
 
   Args:
@@ -275,6 +307,8 @@ def joint_attention(tok: jnp.ndarray, embed_kernel: jnp.ndarray, embed_bias: jnp
     joint_embed: (J, D) learned joint embedding added to each token.
     attn: `attention_param_tree` layout.
     scale: multiplies the scores (1/sqrt(head width) or 1/sqrt(D)).
+    dot_vjp: the token projection's gradient as products (`_project_dot_vjp`; the same
+      forward, gradients equal up to rounding).
 
   Returns:
     (..., J, D_out) attention outputs.
@@ -284,8 +318,7 @@ def joint_attention(tok: jnp.ndarray, embed_kernel: jnp.ndarray, embed_bias: jnp
   b = jnp.concatenate([attn[n]["bias"].reshape(h * hd) for n in ("query", "key", "value")], -1)
   w_tok = embed_kernel @ w                                        # (C, 3QKV)
   b_tok = (embed_bias + joint_embed) @ w + b                      # (J, 3QKV)
-  # A C = 3 contraction as a sum of broadcast products (fuses into one loop).
-  qkv = b_tok + sum(tok[..., c:c + 1] * w_tok[c] for c in range(tok.shape[-1]))
+  qkv = (_project_dot_vjp if dot_vjp else _project)(tok, w_tok, b_tok)
   q, k, v = jnp.split(qkv, 3, axis=-1)
   shp = q.shape[:-1] + (h, hd)
   q, k, v = q.reshape(shp) * scale, k.reshape(shp), v.reshape(shp)
