@@ -185,7 +185,8 @@ def bench_main_job(steps: int) -> str:
           f"{int(c.train.num_steps)} steps ~ {int(c.train.num_steps) * dt / 60:.1f} min")
 
 
-def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, steps: int) -> str:
+def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, steps: int,
+              rounds: int = 3) -> str:
   """`rnn <name>`: one Martinez-protocol train step of a recurrent baseline against its floor.
 
   H3.6M frame (102-D), N = 50 conditioning frames, K = 25 (the preset's
@@ -193,7 +194,8 @@ def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, st
   as a (batch, in) @ (in, out) matmul at this machine's rate for that shape,
   once per time step it runs (recurrent kernels over N - 1 + K steps, the
   output layers over K), times 3 for training (forward, and the two backward
-  products at their own shapes).
+  products at their own shapes). Work and floor alternate in `rounds` paired
+  rounds (`paired_rounds`), as for the paper model.
   """
   from stylepred_jax.configs import h36m as h36m_config
   from stylepred_jax.data.h36m import layout as h36m_layout
@@ -209,26 +211,36 @@ def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, st
   rng = jax.random.PRNGKey(0)
   st, m = step(st, frames, rng)
   jax.block_until_ready(m)
-  best = float("inf")
-  for _ in range(3):
-    t = time.perf_counter()
-    for _ in range(max(1, steps // 3)):
-      st, m = step(st, frames, rng)
-    jax.block_until_ready(m)
-    best = min(best, (time.perf_counter() - t) / max(1, steps // 3))
-  dt = best
-  floor = 0.0
-  for path, w in jax.tree_util.tree_flatten_with_path(st.params)[0]:
-    if w.ndim != 2:
-      continue
-    key = jax.tree_util.keystr(path)
-    uses = unroll if ("out" in key or "mlp" in key) else num_cond - 1 + unroll
-    i, o = w.shape
-    floor += uses * (matmul_seconds(batch, i, o) + matmul_seconds(batch, o, i)
-                     + matmul_seconds(i, batch, o))
+  box, reps = [st], max(1, steps // 3)
+
+  def work() -> float:
+    """The faster of two runs of `reps` steps, seconds a step."""
+    best = float("inf")
+    for _ in range(2):
+      t = time.perf_counter()
+      for _ in range(reps):
+        box[0], mt = step(box[0], frames, rng)
+      jax.block_until_ready(mt)
+      best = min(best, (time.perf_counter() - t) / reps)
+    return best
+
+  def floor() -> float:
+    total = 0.0
+    for path, w in jax.tree_util.tree_flatten_with_path(box[0].params)[0]:
+      if w.ndim != 2:
+        continue
+      key = jax.tree_util.keystr(path)
+      uses = unroll if ("out" in key or "mlp" in key) else num_cond - 1 + unroll
+      i, o = w.shape
+      total += uses * (matmul_seconds(batch, i, o) + matmul_seconds(batch, o, i)
+                       + matmul_seconds(i, batch, o))
+    return total
+
+  dt, (fl,), fac = paired_rounds(work, [floor], rounds)
   return (f"rnn {name} (hidden {hidden}, batch {batch}, N={num_cond}, K={unroll}, 102-D): "
-          f"{dt * 1e3:.1f} ms/step ({1 / dt:.1f} steps/s); floor {floor * 1e3:.1f} ms: "
-          f"{dt / floor:.2f}x the floor")
+          f"{dt * 1e3:.1f} ms/step ({1 / dt:.1f} steps/s); floor {fl * 1e3:.1f} ms: "
+          f"{statistics.median(f[0] for f in fac):.2f}x the floor (medians of {rounds} paired "
+          f"rounds; per round: {' '.join(f'{f[0]:.2f}' for f in fac)})")
 
 
 def bench_loop(lstm_hidden: int | None, steps: int, rounds: int = 3) -> str:
