@@ -169,7 +169,7 @@ def test_pipelined_rollout_equals_window_rollout(monkeypatch, num_cond):
 
 @pytest.mark.parametrize("over", [{}, {"num_cond": 6}, {"encoder": "fc", "latent": "gaussian"}])
 def test_deferred_weight_grads_equal_autodiff(monkeypatch, over):
-  """The GMM layer's and the LSTMs' recurrent dW as one product over the unroll
+  """The GMM layer's dW and the LSTMs' gate dW, dW_in, db as one product over the unroll
   (`models/deferred.py`) == autodiff's per-step sum: the paper loss's value, its terms and
   every gradient, teacher forcing on a random mask; width 32 forced onto the pipeline. The
   jitted train step on it traces once."""
@@ -185,7 +185,7 @@ def test_deferred_weight_grads_equal_autodiff(monkeypatch, over):
   mask = jax.random.bernoulli(jax.random.PRNGKey(3), 0.5, (3, 6))
   args = (frames, mask, jax.random.PRNGKey(4), jax.random.PRNGKey(5))
   probes = ts.deferral_probes(fast, params, frames[:, :n], 6)
-  sites = {"lstm1_recurrent", "lstm2_recurrent"} | ({"gmm_product"} if not over.get("latent") else set())
+  sites = {"lstm1_gates", "lstm2_gates"} | ({"gmm_product"} if not over.get("latent") else set())
   assert {k for tree in probes.values() for k in tree} == sites
   assert ts.deferral_probes(fast.clone(stateful=False), params, frames[:, :n], 6) is None
   loss_fn = ts.make_loss_fn(fast, cfg.train)

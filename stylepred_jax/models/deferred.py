@@ -13,6 +13,10 @@ stacked by the scan; x_t is stored in the `INPUTS` collection, stacked too.
 `weight_grads` then forms each Xᵀ G, and the model places it in its
 parameter tree (`deferred_param_grads`). Without deferral, `product` is
 fn(x, w) and nothing else runs (docs/performance.md, fourth round).
+
+One product may have parts: an affine map's z = h W_h + x W_x + b is the
+product [h, x, 1] [W_h; W_x; b], so its three weights' gradients come from
+the one cotangent g_t of z, each as X_iᵀ G (the bias's X_i a column of ones).
 """
 from __future__ import annotations
 
@@ -38,11 +42,16 @@ def product(module: nn.Module, name: str, x: jnp.ndarray, w: jnp.ndarray,
 
   `name` is the product's entry in `module`'s scope, in `INPUTS` and `PROBES`:
   x must be 2-D (rows, in) and fn(x, w) 2-D (rows, out), so that dW = xᵀ g.
+  x and w may be tuples of parts (x_1, ...), (w_1, ...) with fn(x, w) = Σ_i x_i w_i
+  (a part may be added inside fn in another form, e.g. a bias for x_i = ones): then
+  each dW_i = x_iᵀ g, with the one cotangent g of the sum.
   """
   if not active(module):
     return fn(x, w)
-  if x.ndim != 2:
-    raise ValueError(f"deferred.product {name!r}: needs 2-D inputs, got shape {x.shape}")
+  for part in (x if isinstance(x, tuple) else (x,)):
+    if part.ndim != 2 or part.shape[0] != jax.tree_util.tree_leaves(x)[0].shape[0]:
+      raise ValueError(f"deferred.product {name!r}: needs 2-D inputs of equal rows, got shapes "
+                       f"{jax.tree_util.tree_map(jnp.shape, x)}")
   module.put_variable(INPUTS, name, x)
   return module.perturb(name, fn(x, jax.lax.stop_gradient(w)), collection=PROBES)
 
@@ -61,8 +70,12 @@ def probes_like(step_fn: Callable[[dict], Any], horizon: int) -> dict:
 
 def weight_grads(inputs: dict, cotangents: dict) -> dict:
   """dW = Σ_t x_tᵀ g_t per product: `inputs` (K, rows, in) and the probes' cotangents
-  (K, rows, out), both trees as the rollout stacks them. Returns the (in, out) trees."""
-  return jax.tree_util.tree_map(lambda x, g: jnp.einsum("kri,kro->io", x, g), inputs, cotangents)
+  (K, rows, out), both trees as the rollout stacks them. Returns the (in, out) trees, a
+  tuple of them for a product of parts."""
+  def dw(g, x):
+    one = lambda xi: jnp.einsum("kri,kro->io", xi, g)
+    return tuple(map(one, x)) if isinstance(x, tuple) else one(x)
+  return jax.tree_util.tree_map(dw, cotangents, inputs)
 
 
 def add_into(grads, fragment) -> Any:

@@ -61,9 +61,13 @@ def _fused(tree: Mapping) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
   return wi, wh, b
 
 
-def recurrent_kernel_grads(dw: jnp.ndarray) -> dict:
-  """The gradient of `_fused`'s W_rec (H, 4H) as the cell's gate kernels `{"hi": {"kernel"}, ...}`."""
-  return {f"h{g}": {"kernel": d} for g, d in zip(GATES, jnp.split(dw, 4, axis=-1))}
+def gate_param_grads(dw_rec: jnp.ndarray, dw_in: jnp.ndarray, db: jnp.ndarray) -> dict:
+  """The gradients of `_fused`'s W_rec (H, 4H), W_in (I, 4H) and b ((1, 4H) or (4H,)) as
+  the cell's tree `{"hi": {"kernel", "bias"}, "ii": {"kernel"}, ...}`."""
+  split = lambda a: jnp.split(a, 4, axis=-1)
+  return {**{f"h{g}": {"kernel": w, "bias": d.reshape(-1)}
+             for g, w, d in zip(GATES, split(dw_rec), split(db))},
+          **{f"i{g}": {"kernel": w} for g, w in zip(GATES, split(dw_in))}}
 
 
 def _gates(z: jnp.ndarray):
@@ -222,8 +226,9 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
   B-row products in sequence. Step L - 1 finishes window s; the others are
   carried (`state`, as `pipeline_init` makes it for the first window).
 
-  `product(k, h, w, fn)`, if given, computes LSTM k's recurrent product
-  fn(h, w) (k = 0, 1), e.g. through `deferred.product`.
+  `product(k, x, w, fn)`, if given, computes LSTM k's gate pre-activations fn(x, w)
+  (k = 0, 1) of the carried steps, the affine map [h, x_t, 1] [W_rec; W_in; b] given
+  as the parts x = (h, x_t, ones), w = (W_rec, W_in, b), e.g. through `deferred.product`.
 
   Returns:
     (B, 2H) [h_1, h_2] of window `x`, equal to `interleaved_lstms(x)` up to
@@ -239,12 +244,15 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
       new.append(None)
       continue
     bsz = x.shape[0]
-    z = jnp.einsum("bti,ig->btg", x[:, steps + o:2 * steps - 1 + o], wi) + b    # steps 1 .. L-1
     c0, h0 = _first(x[:, steps - 2 + o] @ wi + b, hid)                          # step 0, window s+L-2
     hp, cp = (h0, *st[0]) if st else (h0,), (c0, *st[1]) if st else (c0,)
     rows = (steps - 1) * bsz
-    r = product(k, jnp.concatenate(hp) if len(hp) > 1 else h0, wh, _rec_fn(hid, nt_dots, rows))  # (rows, 4H)
-    cs, hs = zip(*[_cell(z[:, t] + r[t * bsz:(t + 1) * bsz], cp[t]) for t in range(steps - 1)])
+    h = jnp.concatenate(hp) if len(hp) > 1 else h0                             # row t B + b: step t + 1
+    xin = jnp.swapaxes(x[:, steps + o:2 * steps - 1 + o], 0, 1).reshape(rows, -1)   # its frames
+    rec = _rec_fn(hid, nt_dots, rows)
+    z = product(k, (h, xin, jnp.ones((rows, 1), h.dtype)), (wh, wi, b[None]),   # (rows, 4H)
+                lambda xs, ws: (xs[1] @ ws[1] + ws[2]) + rec(xs[0], ws[0]))
+    cs, hs = zip(*[_cell(z[t * bsz:(t + 1) * bsz], cp[t]) for t in range(steps - 1)])
     outs.append(hs[-1])
     new.append((hs[:-1], cs[:-1]) if steps > 2 else None)
   return jnp.concatenate(outs, -1), tuple(new)

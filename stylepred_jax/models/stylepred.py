@@ -188,7 +188,7 @@ class TemporalEncoder(nn.Module):
   `kernels.pipeline_init` / `pipeline_step`, which carry the states of the
   next windows so each step makes one recurrent product per LSTM;
   `"init"` returns that state, `"step"` returns (F_t, state); the step's
-  recurrent products are `deferred.product`s.
+  gate pre-activations of the carried LSTM steps are `deferred.product`s.
   """
   layout: FrameLayout
   hidden: int = _D.lstm_hidden
@@ -207,7 +207,7 @@ class TemporalEncoder(nn.Module):
       if pipeline == "init":
         return kern.pipeline_init(x, *trees)
       if pipeline == "step":
-        product = lambda k, h, w, fn: deferred.product(self, f"lstm{k + 1}_recurrent", h, w, fn)
+        product = lambda k, x, w, fn: deferred.product(self, f"lstm{k + 1}_gates", x, w, fn)
         h, state = kern.pipeline_step(x, state, *trees, product=product)
         return out(h), state
       h = kern.interleaved_lstms(x, *trees)
@@ -323,7 +323,7 @@ class StylePred(nn.Module):
 
   @property
   def defers_weight_grads(self) -> bool:
-    """Whether training rollouts form the GMM layer's and the LSTMs' recurrent dW once over
+    """Whether training rollouts form the GMM layer's dW and the LSTMs' gate dW once over
     the unroll (`models/deferred.py`); on with the pipeline, so the `:cpu` runs are unchanged,
     and only for the stateful rollout, whose `step` marks the products."""
     return self.stateful and self.pipelines_lstm
@@ -338,9 +338,9 @@ class StylePred(nn.Module):
     """`deferred.weight_grads`'s products, placed in this model's parameter tree."""
     out = {}
     for k in range(2):
-      if f"lstm{k + 1}_recurrent" in dw.get("temporal", {}):
-        out.setdefault("temporal", {})[f"OptimizedLSTMCell_{k}"] = kern.recurrent_kernel_grads(
-            dw["temporal"][f"lstm{k + 1}_recurrent"])
+      if f"lstm{k + 1}_gates" in dw.get("temporal", {}):
+        out.setdefault("temporal", {})[f"OptimizedLSTMCell_{k}"] = kern.gate_param_grads(
+            *dw["temporal"][f"lstm{k + 1}_gates"])
     if "latent" in dw:
       out["latent"] = {"gmm_params": {"kernel": dw["latent"]["gmm_product"]}}
     return out
