@@ -50,16 +50,17 @@ def test_interleaved_lstms_equal_flax_rnn(n, nt_dots):
   assert _max_err(gp, gf) < 1e-5
 
 
-@pytest.mark.parametrize("dot_vjp", [False, True])
+@pytest.mark.parametrize("dot_vjp,lanes", [(False, 0), (True, 0), (False, 4), (True, 16)])
 @pytest.mark.parametrize("scale", ["head", "model"])
-def test_joint_attention_equals_flax_attention(scale, dot_vjp):
-  """Folded embedding + QKV and the einsum attention == Dense + MultiHeadDotProductAttention,
-  values and gradients (to the parameters and the frames), with the token projection's
-  gradient by autodiff or as products (`kernels._project_dot_vjp`, whose forward is the same
-  bits)."""
+def test_joint_attention_equals_flax_attention(scale, dot_vjp, lanes):
+  """Folded embedding + QKV and the fast attention == Dense + MultiHeadDotProductAttention,
+  values and gradients (to the parameters and the frames): the core as einsums or in lane
+  layout (`kernels._lane_attend`, its backward written out; 15 sequences, so 4 and 16 lanes
+  both pad the last block), the token projection's gradient by autodiff or as products
+  (`kernels._project_dot_vjp`, whose forward is the same bits)."""
   frames = jax.random.normal(jax.random.PRNGKey(0), (3, 5, LAYOUT.dim))
   plain = sp.StyleEncoder(LAYOUT, scale=scale, kernels="plain")
-  fast = sp.StyleEncoder(LAYOUT, scale=scale, kernels="fast", dot_vjp=dot_vjp)
+  fast = sp.StyleEncoder(LAYOUT, scale=scale, kernels="fast", dot_vjp=dot_vjp, lanes=lanes)
   params = plain.init(jax.random.PRNGKey(1), frames)["params"]
   params = jax.tree_util.tree_map(lambda p: p + 0.1 * jax.random.normal(jax.random.PRNGKey(2), p.shape),
                                   params)

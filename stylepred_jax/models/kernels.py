@@ -20,12 +20,14 @@ as plain `jax.numpy` arranged for XLA:CPU, on parameter trees that are
   ((L - 1) B rows) instead of L - 1 dependent ones (`StylePred.step`).
 * `joint_attention`: the style encoder's spatial self-attention over joints
   (eq. 4-7). The token embedding and the Q/K/V projections compose into one
-  3 -> 3*32 map with a per-joint bias; scores and the weighted sum over the
-  4-wide heads are broadcast-multiply-sums that XLA fuses into loops instead of
-  thousands of 25x4x25 matmuls. Equal to `Dense` + `MultiHeadDotProductAttention`.
+  3 -> 3*32 map with a per-joint bias; the scores and the weighted sum over the
+  4-wide heads are einsums, or (`lanes`) loops of broadcast multiply-adds with
+  the sequences laid out minor (`_lane_attend`). Equal to `Dense` +
+  `MultiHeadDotProductAttention`.
 """
 from __future__ import annotations
 
+import math
 from typing import Mapping
 
 import jax
@@ -304,9 +306,88 @@ def _project_bwd(res, g):
 _project_dot_vjp.defvjp(_project_fwd, _project_bwd)
 
 
+# The attention core for one sequence is 25 x 25 scores per head from 4-wide
+# heads: thousands of tiny products. In lane layout the sequences (all leading
+# axes, flattened) are cut into blocks of ATTENTION_LANES and laid out minor,
+# (blocks, H, J, D, lanes), so every contraction is a short loop of broadcast
+# multiply-adds that vectorises across sequences; the backward is written out
+# (`_lane_attend_bwd`) so that autodiff adds no reductions of its own. At the
+# paper's shapes it measured 1.3-1.5x faster than the einsums forward and
+# backward (docs/performance.md).
+ATTENTION_LANES = 16
+
+
+def _lane_sum(terms: list) -> jnp.ndarray:
+  out = terms[0]
+  for t in terms[1:]:
+    out = out + t
+  return out
+
+
+def _lane_scores(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+  """(c, H, I, D, l), (c, H, J, D, l) -> (c, H, I, J, l): Σ_d a_id b_jd."""
+  return _lane_sum([a[:, :, :, None, d] * b[:, :, None, :, d] for d in range(a.shape[3])])
+
+
+def _lane_mix(p: jnp.ndarray, x: jnp.ndarray) -> jnp.ndarray:
+  """(c, H, I, J, l), (c, H, J, D, l) -> (c, H, I, D, l): Σ_j p_ij x_jd."""
+  return _lane_sum([p[:, :, :, j, None] * x[:, :, None, j] for j in range(p.shape[3])])
+
+
+def _lane_mix_t(p: jnp.ndarray, x: jnp.ndarray) -> jnp.ndarray:
+  """(c, H, I, J, l), (c, H, I, D, l) -> (c, H, J, D, l): Σ_i p_ij x_id."""
+  return _lane_sum([p[:, :, i, :, None] * x[:, :, None, i] for i in range(p.shape[2])])
+
+
+def _lane_softmax(s: jnp.ndarray) -> jnp.ndarray:
+  e = jnp.exp(s - jnp.max(s, axis=3, keepdims=True))
+  return e / jnp.sum(e, axis=3, keepdims=True)
+
+
+@jax.custom_vjp
+def _lane_attend(q: jnp.ndarray, k: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
+  """softmax_j(q kᵀ) v per head in lane layout: (c, H, J, D, l) each -> (c, H, J, D, l)."""
+  return _lane_mix(_lane_softmax(_lane_scores(q, k)), v)
+
+
+def _lane_attend_fwd(q, k, v):
+  p = _lane_softmax(_lane_scores(q, k))
+  return _lane_mix(p, v), (q, k, v, p)
+
+
+def _lane_attend_bwd(res, do):
+  q, k, v, p = res
+  dp = _lane_scores(do, v)                                  # d o / d p
+  ds = p * (dp - jnp.sum(dp * p, axis=3, keepdims=True))    # through the softmax
+  return _lane_mix(ds, k), _lane_mix_t(ds, q), _lane_mix_t(p, do)
+
+
+_lane_attend.defvjp(_lane_attend_fwd, _lane_attend_bwd)
+
+
+def _attend(q: jnp.ndarray, k: jnp.ndarray, v: jnp.ndarray, lanes: int) -> jnp.ndarray:
+  """softmax(q kᵀ) v per head, (..., J, H, D) each: einsums, or `_lane_attend` in blocks of
+  `lanes` sequences (the last block zero-padded)."""
+  if not lanes:
+    p = jax.nn.softmax(jnp.einsum("...ihd,...jhd->...hij", q, k), axis=-1)
+    return jnp.einsum("...hij,...jhd->...ihd", p, v)
+  lead, shape = q.shape[:-3], q.shape[-3:]
+  n = math.prod(lead)
+  pad = -n % lanes
+
+  def to_lanes(x):
+    x = x.reshape((n,) + shape)
+    x = jnp.pad(x, ((0, pad), (0, 0), (0, 0), (0, 0))) if pad else x
+    return jnp.transpose(x.reshape((-1, lanes) + shape), (0, 3, 2, 4, 1))
+
+  o = _lane_attend(to_lanes(q), to_lanes(k), to_lanes(v))
+  o = jnp.transpose(o, (0, 4, 2, 1, 3)).reshape((-1,) + shape)
+  return o[:n].reshape(lead + shape)
+
+
 def joint_attention(tok: jnp.ndarray, embed_kernel: jnp.ndarray, embed_bias: jnp.ndarray,
                     joint_embed: jnp.ndarray, attn: Mapping, scale: float,
-                    dot_vjp: bool = False) -> jnp.ndarray:
+                    dot_vjp: bool = False, lanes: int = 0) -> jnp.ndarray:
   """Self-attention over joint tokens, with the token embedding folded into Q/K/V.
 
   Args:
@@ -317,6 +398,8 @@ def joint_attention(tok: jnp.ndarray, embed_kernel: jnp.ndarray, embed_bias: jnp
     scale: multiplies the scores (1/sqrt(head width) or 1/sqrt(D)).
     dot_vjp: the token projection's gradient as products (`_project_dot_vjp`; the same
       forward, gradients equal up to rounding).
+    lanes: the attention core in lane layout, blocks of this many sequences
+      (`_lane_attend`, `ATTENTION_LANES`; equal up to rounding); 0: einsums.
 
   Returns:
     (..., J, D_out) attention outputs.
@@ -330,8 +413,6 @@ def joint_attention(tok: jnp.ndarray, embed_kernel: jnp.ndarray, embed_bias: jnp
   q, k, v = jnp.split(qkv, 3, axis=-1)
   shp = q.shape[:-1] + (h, hd)
   q, k, v = q.reshape(shp) * scale, k.reshape(shp), v.reshape(shp)
-  s = jnp.einsum("...ihd,...jhd->...hij", q, k)
-  p = jax.nn.softmax(s, axis=-1)
-  o = jnp.einsum("...hij,...jhd->...ihd", p, v)
+  o = _attend(q, k, v, lanes)
   wo = attn["out"]["kernel"].reshape(h * hd, -1)
   return o.reshape(o.shape[:-2] + (h * hd,)) @ wo + attn["out"]["bias"]

@@ -79,6 +79,7 @@ class StyleEncoder(nn.Module):
   scale: str = _D.attention_scale
   kernels: str = _D.kernels
   dot_vjp: bool = False         # fast kernels: the token projection's gradient as products
+  lanes: int = 0                # fast kernels: the attention core in lane layout (kernels._attend)
 
   def _scale(self) -> float:
     width = self.qkv_dim // self.num_heads if self.scale == "head" else self.token_dim
@@ -97,7 +98,7 @@ class StyleEncoder(nn.Module):
       attn = self.param("attention", lambda k: kern.attention_param_tree(
           k, self.num_heads, self.qkv_dim, self.token_dim, self.token_dim))
       a = kern.joint_attention(tok, dense["kernel"], dense["bias"], emb, attn, self._scale(),
-                               dot_vjp=self.dot_vjp)
+                               dot_vjp=self.dot_vjp, lanes=self.lanes)
       return a.reshape(b, n, -1)
     e = nn.Dense(self.token_dim, name="token_embed")(tok)       # E_i (eq. 4 input)
     emb = self.param("joint_embed", nn.initializers.normal(0.02), (j, self.token_dim))
@@ -258,7 +259,8 @@ class StylePred(nn.Module):
     if self.style_encoder:
       if self.encoder == "transformer":
         self.style = StyleEncoder(self.layout, self.token_dim, self.num_heads, self.qkv_dim,
-                                  self.attention_scale, self.kernels, dot_vjp=self.pipelines_lstm)
+                                  self.attention_scale, self.kernels, dot_vjp=self.pipelines_lstm,
+                                  lanes=kern.ATTENTION_LANES * self.pipelines_lstm)
       else:
         self.style = FCEncoder(self.layout, tuple(self.fc_hidden))
       if self.latent == "gmm":
@@ -316,7 +318,7 @@ class StylePred(nn.Module):
 
     The one switch of the paths that change float rounding (the pipeline, the deferred
     weight gradients, the one-frame seed encoding, the unrolled training scan, the style
-    encoder's token-projection gradient as products): off below
+    encoder's token-projection gradient as products and its attention in lane layout): off below
     `kernels.PIPELINE_MIN_HIDDEN`, so the `:cpu` runs stay bit-identical to the code that
     made them."""
     return self.kernels == "fast" and self.lstm_hidden >= kern.PIPELINE_MIN_HIDDEN
