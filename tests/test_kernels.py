@@ -236,3 +236,28 @@ def test_unrolled_training_scan_equals_the_scan_loop(monkeypatch):
   assert loops_unrolled in ([6], [True]) and loops_scan == [1]     # the unroll's one scan
   assert _max_err(v0, v1) < 1e-6
   assert _max_err(g0, g1) < 1e-6
+
+
+def test_deferred_product_of_parts_needs_2d_parts_of_equal_rows():
+  """A product of parts (`deferred.product` with tuples) records each part for its dW;
+  parts of different row counts are an error that names the product."""
+  import flax.linen as nn
+  from stylepred_jax.models import deferred
+
+  class Affine(nn.Module):
+    rows_b: int
+
+    @nn.compact
+    def __call__(self, a):
+      b = jnp.ones((self.rows_b, 2))
+      w = (jnp.ones((3, 4)), jnp.ones((2, 4)))
+      return deferred.product(self, "affine", (a, b), w, lambda xs, ws: xs[0] @ ws[0] + xs[1] @ ws[1])
+
+  a = jnp.ones((5, 3))
+  out, st = Affine(5).apply({}, a, mutable=[deferred.INPUTS])
+  np.testing.assert_array_equal(out, 5.0)
+  assert [x.shape for x in st[deferred.INPUTS]["affine"]] == [(5, 3), (5, 2)]
+  with pytest.raises(ValueError, match="'affine'.*equal rows"):
+    Affine(4).apply({}, a, mutable=[deferred.INPUTS])
+  dw = deferred.weight_grads({"p": (jnp.ones((2, 5, 3)), jnp.ones((2, 5, 1)))}, {"p": jnp.ones((2, 5, 4))})
+  assert [x.shape for x in dw["p"]] == [(3, 4), (1, 4)] and float(dw["p"][1][0, 0]) == 10.0
