@@ -312,8 +312,9 @@ _project_dot_vjp.defvjp(_project_fwd, _project_bwd)
 # (blocks, H, J, D, lanes), so every contraction is a short loop of broadcast
 # multiply-adds that vectorises across sequences; the backward is written out
 # (`_lane_attend_bwd`) so that autodiff adds no reductions of its own. At the
-# paper's shapes it measured 1.3-1.5x faster than the einsums forward and
-# backward (docs/performance.md).
+# paper's shapes the encoder's value and gradient took 1.6x / 1.7x less time than
+# with the einsums at batch 32 / 160; the rollout's forward is unchanged
+# (docs/performance.md, seventh round).
 ATTENTION_LANES = 16
 
 
