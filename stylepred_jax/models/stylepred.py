@@ -260,7 +260,7 @@ class StylePred(nn.Module):
       if self.encoder == "transformer":
         self.style = StyleEncoder(self.layout, self.token_dim, self.num_heads, self.qkv_dim,
                                   self.attention_scale, self.kernels, dot_vjp=self.pipelines_lstm,
-                                  lanes=kern.ATTENTION_LANES * self.pipelines_lstm)
+                                  lanes=kern.ATTENTION_LANES if self.pipelines_lstm else 0)
       else:
         self.style = FCEncoder(self.layout, tuple(self.fc_hidden))
       if self.latent == "gmm":
