@@ -194,8 +194,10 @@ def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, st
   as a (batch, in) @ (in, out) matmul at this machine's rate for that shape,
   once per time step it runs (recurrent kernels over N - 1 + K steps, the
   output layers over K), times 3 for training (forward, and the two backward
-  products at their own shapes). Work and floor alternate in `rounds` paired
-  rounds (`paired_rounds`), as for the paper model.
+  products at their own shapes). From `rnn_baselines.DEFER_MIN_HIDDEN` on a second
+  floor has each recurrent kernel's dW as the one (in, (N - 1 + K) batch) @ (.., out)
+  product the deferred training step forms. Work and floor alternate in `rounds`
+  paired rounds (`paired_rounds`), as for the paper model.
   """
   from stylepred_jax.configs import h36m as h36m_config
   from stylepred_jax.data.h36m import layout as h36m_layout
@@ -224,23 +226,31 @@ def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, st
       best = min(best, (time.perf_counter() - t) / reps)
     return best
 
-  def floor() -> float:
+  defers = bool(getattr(model, "defers_weight_grads", False))
+
+  def floor(deferred: bool = False) -> float:
     total = 0.0
     for path, w in jax.tree_util.tree_flatten_with_path(box[0].params)[0]:
       if w.ndim != 2:
         continue
       key = jax.tree_util.keystr(path)
-      uses = unroll if ("out" in key or "mlp" in key) else num_cond - 1 + unroll
+      recurrent = not ("out" in key or "mlp" in key)
+      uses = num_cond - 1 + unroll if recurrent else unroll
       i, o = w.shape
-      total += uses * (matmul_seconds(batch, i, o) + matmul_seconds(batch, o, i)
-                       + matmul_seconds(i, batch, o))
+      dw = (matmul_seconds(i, uses * batch, o) if deferred and recurrent
+            else uses * matmul_seconds(i, batch, o))
+      total += uses * (matmul_seconds(batch, i, o) + matmul_seconds(batch, o, i)) + dw
     return total
 
-  dt, (fl,), fac = paired_rounds(work, [floor], rounds)
+  floors = [floor, lambda: floor(True)] if defers else [floor]
+  dt, fl, fac = paired_rounds(work, floors, rounds)
+  shapes_run = (f" / {fl[1] * 1e3:.1f} ms with each recurrent dW as the one product over the "
+                f"{num_cond - 1 + unroll} steps that it runs as (models/deferred.py): "
+                f"{statistics.median(f[1] for f in fac):.2f}x") if defers else ""
   return (f"rnn {name} (hidden {hidden}, batch {batch}, N={num_cond}, K={unroll}, 102-D): "
-          f"{dt * 1e3:.1f} ms/step ({1 / dt:.1f} steps/s); floor {fl * 1e3:.1f} ms: "
-          f"{statistics.median(f[0] for f in fac):.2f}x the floor (medians of {rounds} paired "
-          f"rounds; per round: {' '.join(f'{f[0]:.2f}' for f in fac)})")
+          f"{dt * 1e3:.1f} ms/step ({1 / dt:.1f} steps/s); floor {fl[0] * 1e3:.1f} ms: "
+          f"{statistics.median(f[0] for f in fac):.2f}x the floor{shapes_run} (medians of {rounds} "
+          f"paired rounds; per round: {' '.join(f'{f[0]:.2f}' for f in fac)})")
 
 
 def bench_loop(lstm_hidden: int | None, steps: int, rounds: int = 3) -> str:

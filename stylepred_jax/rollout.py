@@ -63,10 +63,11 @@ def _window_feed(window, frame):
   return jnp.concatenate([window[:, 1:], frame[:, None].astype(window.dtype)], axis=1)
 
 
-def _model_fns(model: nn.Module, variables, seed_frames, train: bool):
-  """(initial carry, step(carry, rng, probe) -> (pred, carry, aux), feed(carry, frame) -> carry):
-  a `stateful` model's own methods, or a window model's sliding window. With a `probe`
-  (`models/deferred.py`) the step's deferred products' inputs come back as aux["deferred"]."""
+def _model_fns(model: nn.Module, variables, seed_frames, train: bool, init_probes=None):
+  """(initial carry, step(carry, rng, probe) -> (pred, carry, aux), feed(carry, frame) -> carry,
+  init_carry's deferred inputs or None): a `stateful` model's own methods, or a window model's
+  sliding window. With a `probe` (`models/deferred.py`) the step's deferred products' inputs
+  come back as aux["deferred"]; with `init_probes`, those of init_carry's own scan."""
   stateful = getattr(model, "stateful", False)
 
   def step(carry, r, probe=None):
@@ -86,9 +87,16 @@ def _model_fns(model: nn.Module, variables, seed_frames, train: bool):
       return model.apply(variables, carry, frame, method="feed")
     return _window_feed(carry, frame)
 
-  carry = (model.apply(variables, seed_frames, method="init_carry") if stateful
-           else _window_init(model, seed_frames))
-  return carry, step, feed
+  init_inputs = None
+  if not stateful:
+    carry = _window_init(model, seed_frames)
+  elif init_probes is not None:
+    carry, st = model.apply(dict(variables, **{deferred.PROBES: init_probes}), seed_frames,
+                            method="init_carry", mutable=[deferred.INPUTS])
+    init_inputs = st[deferred.INPUTS]
+  else:
+    carry = model.apply(variables, seed_frames, method="init_carry")
+  return carry, step, feed, init_inputs
 
 
 def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
@@ -108,9 +116,11 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
     teacher: (B, horizon, D) ground-truth continuation, for teacher forcing.
     teacher_mask: (B, horizon) bool, True where the ground truth is fed.
     stop_feedback_grad: no gradient through fed-back predictions.
-    probes: zero probes (`deferral_probes`) for a model's deferred products; their
-      cotangents and aux["deferred"] (the products' inputs, stacked on axis 0 as
-      the probes are) give the weights' gradients (`models/deferred.py`).
+    probes: zero probes (`deferral_probes`) for a model's deferred products,
+      `{"step": ..., "init": ...}` (the rollout's steps; init_carry's own scan); their
+      cotangents and aux["deferred"] (the products' inputs in the same two phases,
+      stacked on axis 0 as the probes are) give the weights' gradients
+      (`models/deferred.py`).
     unroll: `lax.scan`'s unroll (True: the whole horizon as straight-line code, which the
       paper-size training unroll runs faster; docs/performance.md). Same values, but the
       compiler may round differently.
@@ -122,11 +132,13 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
   if seed_frames.shape[1] < model.num_cond:
     raise ValueError(f"rollout needs {model.num_cond} seed frames, got {seed_frames.shape[1]}")
   b, _, d = seed_frames.shape
-  carry, step, feed = _model_fns(model, {"params": params}, seed_frames, train)
+  probes = probes or {}
+  carry, step, feed, init_inputs = _model_fns(model, {"params": params}, seed_frames, train,
+                                              probes.get("init"))
   rng = jax.random.PRNGKey(0) if rng is None else rng
   xs = {"rng": jax.random.split(rng, horizon)}
-  if probes is not None:
-    xs["probe"] = probes
+  if "step" in probes:
+    xs["probe"] = probes["step"]
   if teacher is not None:
     chex.assert_shape(teacher, (b, horizon, d))
     chex.assert_shape(teacher_mask, (b, horizon))
@@ -141,24 +153,35 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
     return feed(carry, frame), (pred, aux)
 
   _, (preds, aux) = jax.lax.scan(body, carry, xs, unroll=unroll)
-  inputs = aux.pop("deferred", None)
+  inputs = {"step": aux.pop("deferred")} if "deferred" in aux else {}
+  if init_inputs is not None:
+    inputs["init"] = init_inputs
   swap = lambda a: jnp.swapaxes(a, 0, 1) if a.ndim >= 2 else a
   aux = jax.tree_util.tree_map(swap, aux)
-  if inputs is not None:
+  if inputs:
     aux["deferred"] = inputs
   return jnp.swapaxes(preds, 0, 1), aux
 
 
 def deferral_probes(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int) -> dict | None:
   """Zero probes for a training `rollout` of `model` whose weight gradients are deferred
-  (`model.defers_weight_grads`), or None when it defers none."""
+  (`model.defers_weight_grads`): `{"step": ...}` for the products its `step` marks, stacked
+  for `horizon` steps, and `{"init": ...}` for those its `init_carry` runs in its own scan
+  (`deferred.scanned`); None when it defers none."""
   if not getattr(model, "defers_weight_grads", False):
     return None
+  variables = {"params": params}
+
+  def init_carry(mutable):
+    return model.apply(variables, seed_frames, method="init_carry", mutable=mutable)
+
   def one_step(mutable):                     # traced for shapes only (`probes_like`)
-    carry = model.apply({"params": params}, seed_frames, method="init_carry")
-    return model.apply({"params": params}, carry, train=True, rngs={"latent": jax.random.PRNGKey(0)},
+    carry = model.apply(variables, seed_frames, method="init_carry")
+    return model.apply(variables, carry, train=True, rngs={"latent": jax.random.PRNGKey(0)},
                        method="step", mutable=mutable)
-  return deferred.probes_like(one_step, horizon) or None
+  out = {"step": deferred.probes_like(one_step, horizon),
+         "init": deferred.probes_like(init_carry, None)}
+  return {k: v for k, v in out.items() if v} or None
 
 
 def rollout_chunks(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int) -> jnp.ndarray:

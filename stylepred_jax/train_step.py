@@ -149,7 +149,7 @@ def value_and_grad(model: nn.Module, loss_fn: Callable, params, frames, mask, ma
       lambda p, q: loss_fn(p, frames, mask, mask_rng, model_rng, q), argnums=(0, 1),
       has_aux=True)(params, probes)
   inputs = terms.pop("deferred")
-  dw = model.deferred_param_grads(deferred.weight_grads(inputs, cot))
+  dw = model.deferred_param_grads(deferred.weight_grads(deferred.joined(inputs), deferred.joined(cot)))
   return (value, terms), deferred.add_into(grads, dw)
 
 

@@ -187,7 +187,7 @@ def test_deferred_weight_grads_equal_autodiff(monkeypatch, over):
   args = (frames, mask, jax.random.PRNGKey(4), jax.random.PRNGKey(5))
   probes = ts.deferral_probes(fast, params, frames[:, :n], 6)
   sites = {"lstm1_gates", "lstm2_gates"} | ({"gmm_product"} if not over.get("latent") else set())
-  assert {k for tree in probes.values() for k in tree} == sites
+  assert set(probes) == {"step"} and {k for tree in probes["step"].values() for k in tree} == sites
   assert ts.deferral_probes(fast.clone(stateful=False), params, frames[:, :n], 6) is None
   loss_fn = ts.make_loss_fn(fast, cfg.train)
   (v0, t0), g0 = jax.value_and_grad(loss_fn, has_aux=True)(params, *args)
@@ -261,3 +261,9 @@ def test_deferred_product_of_parts_needs_2d_parts_of_equal_rows():
     Affine(4).apply({}, a, mutable=[deferred.INPUTS])
   dw = deferred.weight_grads({"p": (jnp.ones((2, 5, 3)), jnp.ones((2, 5, 1)))}, {"p": jnp.ones((2, 5, 4))})
   assert [x.shape for x in dw["p"]] == [(3, 4), (1, 4)] and float(dw["p"][1][0, 0]) == 10.0
+  # two phases of one product: one stack of rows (`deferred.joined`), parts each
+  both = deferred.joined({"init": {"m": {"p": (jnp.ones((3, 5, 3)), jnp.ones((3, 5, 1)))}},
+                          "step": {"m": {"p": (jnp.ones((2, 5, 3)), jnp.ones((2, 5, 1)))}, "q": jnp.ones((2, 1))}})
+  assert [x.shape for x in both["m"]["p"]] == [(5, 5, 3), (5, 5, 1)] and both["q"].shape == (2, 1)
+  with pytest.raises(ValueError, match="expected 'init' and/or 'step'"):
+    deferred.joined({"steps": {}})

@@ -82,3 +82,41 @@ def test_tprnn_reads_velocity_and_one_step_stale_context():
   np.testing.assert_allclose(fed["u"], pred - x[:, -1], atol=1e-6)          # own prediction fed back
   from stylepred_jax.models import model_spec
   assert model_spec("tprnn").loss == "mse" and model_spec("seq2seq").loss == "mse"
+
+
+def test_deferred_weight_grads_equal_autodiff(monkeypatch):
+  """The recurrent kernels' dW as one product over the seed encoder's scan and the rollout
+  together (`models/deferred.py`, from `DEFER_MIN_HIDDEN` on; forced at width 16) == autodiff's
+  per-step sum: the loss, every gradient and the tree, teacher forcing on a random mask. The
+  jitted train step on it traces once; below the width nothing is deferred."""
+  from stylepred_jax import train_step as ts
+  from stylepred_jax.configs.base import get_base_config
+  from stylepred_jax.models import rnn_baselines
+  cfg = get_base_config()
+  frames = jax.random.normal(jax.random.PRNGKey(0), (3, 6 + 4, 54))
+  mask = jax.random.bernoulli(jax.random.PRNGKey(3), 0.5, (3, 4))
+  args = (frames, mask, jax.random.PRNGKey(4), jax.random.PRNGKey(5))
+  for model, sites in ((Seq2Seq(H36M_54, num_cond=6, hidden=16), {"gates", "candidate"}),
+                       (TPRNN(H36M_54, num_cond=6, hidden=16), {"lstm0", "lstm1"})):
+    params = model.init(jax.random.PRNGKey(1), frames[:, :6])["params"]
+    assert ts.deferral_probes(model, params, frames[:, :6], 4) is None
+    monkeypatch.setattr(rnn_baselines, "DEFER_MIN_HIDDEN", 16)
+    probes = ts.deferral_probes(model, params, frames[:, :6], 4)
+    assert set(probes) == {"init", "step"} and set(probes["init"]) == set(probes["step"]) == sites
+    assert {v.shape[0] for v in probes["init"].values()} == {5}       # the seed scan's 5 steps
+    assert {v.shape[0] for v in probes["step"].values()} == {4}       # the unroll's 4
+    loss_fn = ts.make_loss_fn(model, cfg.train, "mse")
+    (v0, _), g0 = jax.value_and_grad(loss_fn, has_aux=True)(params, *args)
+    (v1, _), g1 = ts.value_and_grad(model, loss_fn, params, *args)
+    assert abs(float(v0) - float(v1)) < 1e-6
+    assert jax.tree_util.tree_structure(g0) == jax.tree_util.tree_structure(g1)
+    for a, b in zip(jax.tree_util.tree_leaves(g0), jax.tree_util.tree_leaves(g1)):
+      np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    run = ts.RunLength(10, 2)
+    state = ts.create_train_state(model, jax.random.PRNGKey(1), frames[:1, :6],
+                                  ts.make_optimizer(cfg.train, run))
+    step = ts.make_train_step(model, cfg.train, run, loss="mse")
+    for _ in range(3):
+      state, m = step(state, {"frames": frames}, jax.random.PRNGKey(6))
+    assert step._cache_size() == 1 and np.isfinite(float(m["loss"]))
+    monkeypatch.setattr(rnn_baselines, "DEFER_MIN_HIDDEN", 512)

@@ -17,6 +17,12 @@ fn(x, w) and nothing else runs (docs/performance.md, fourth round).
 One product may have parts: an affine map's z = h W_h + x W_x + b is the
 product [h, x, 1] [W_h; W_x; b], so its three weights' gradients come from
 the one cotangent g_t of z, each as X_iᵀ G (the bias's X_i a column of ones).
+
+A model whose `init_carry` runs the same products in its own `lax.scan` (an
+RNN encoding its seed frames) runs that scan as `deferred.scan`: their probes
+and inputs are stacked by it. The rollout keeps the two phases apart,
+`{"init": ..., "step": ...}`, and `joined` puts a product's rows of both in
+one stack, so its dW is still one product over every step it ran.
 """
 from __future__ import annotations
 
@@ -56,16 +62,66 @@ def product(module: nn.Module, name: str, x: jnp.ndarray, w: jnp.ndarray,
   return module.perturb(name, fn(x, jax.lax.stop_gradient(w)), collection=PROBES)
 
 
-def probes_like(step_fn: Callable[[dict], Any], horizon: int) -> dict:
-  """Zero probes for `horizon` steps: the perturbations `step_fn(mutable)` creates, stacked.
+def scan(module: nn.Module, body: Callable, carry: Any, xs: Any,
+         shapes: dict[str, tuple[int, ...]]) -> Any:
+  """`lax.scan` of `body(carry, x, dot) -> carry` over `xs`; the final carry.
 
-  `step_fn(mutable)` applies one rollout step with the collections `mutable`
-  mutable and returns `(output, variables)`; it is only traced for shapes.
-  Empty when the step marks no product.
+  `body`'s products are `dot(name, x, w)` = x @ w, x (rows, in). Under deferral
+  they are products over the scan: step t computes x_t @ stop_gradient(w) plus
+  its probe, read from `PROBES` as one (T, rows, out) stack per name (`shapes`;
+  made as zeros when the collection is mutable, for shapes), and the x_t,
+  stacked by the scan, go to `INPUTS`. Without deferral nothing else runs.
+  """
+  if not active(module):
+    return jax.lax.scan(lambda c, x: (body(c, x, lambda n, a, w: a @ w), None), carry, xs)[0]
+  for n, s in shapes.items():
+    if module.is_mutable_collection(PROBES) and not module.has_variable(PROBES, n):
+      module.put_variable(PROBES, n, jnp.zeros(s, jnp.float32))
+  probes = {n: module.get_variable(PROBES, n) for n in shapes}
+
+  def step(c, inp):
+    x, probe = inp
+    seen = {}
+
+    def dot(n, a, w):
+      seen[n] = a
+      return a @ jax.lax.stop_gradient(w) + probe[n]
+    return body(c, x, dot), seen
+  carry, inputs = jax.lax.scan(step, carry, (xs, probes))
+  for n, a in inputs.items():
+    module.put_variable(INPUTS, n, a)
+  return carry
+
+
+def joined(phases: dict) -> dict:
+  """`{"init": tree, "step": tree}` (inputs or probe cotangents) as one tree: a product
+  present in both has its stacks concatenated on axis 0 (its parts, each)."""
+  if set(phases) - {"init", "step"}:
+    raise ValueError(f"deferred phases {sorted(phases)}; expected 'init' and/or 'step'")
+  flat = {}
+  for phase in ("init", "step"):
+    for path, v in traverse_util.flatten_dict(phases.get(phase, {})).items():
+      if path not in flat:
+        flat[path] = v
+      elif isinstance(v, tuple):
+        flat[path] = tuple(jnp.concatenate([a, b]) for a, b in zip(flat[path], v))
+      else:
+        flat[path] = jnp.concatenate([flat[path], v])
+  return traverse_util.unflatten_dict(flat)
+
+
+def probes_like(step_fn: Callable[[dict], Any], horizon: int | None) -> dict:
+  """Zero probes for `horizon` steps: the perturbations `step_fn(mutable)` creates, stacked
+  (`horizon` None: as created, for `scan`'s probes, stacked already).
+
+  `step_fn(mutable)` applies one rollout step (or init_carry) with the collections
+  `mutable` mutable and returns `(output, variables)`; it is only traced for shapes.
+  Empty when it marks no product.
   """
   _, state = jax.eval_shape(lambda: step_fn([PROBES, INPUTS]))
   shapes = state.get(PROBES, {})
-  return jax.tree_util.tree_map(lambda s: jnp.zeros((horizon,) + s.shape, s.dtype), shapes)
+  lead = () if horizon is None else (horizon,)
+  return jax.tree_util.tree_map(lambda s: jnp.zeros(lead + s.shape, s.dtype), shapes)
 
 
 def weight_grads(inputs: dict, cotangents: dict) -> dict:

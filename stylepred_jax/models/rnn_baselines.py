@@ -15,9 +15,25 @@ import jax.numpy as jnp
 
 from stylepred_jax.configs.base import model_defaults
 from stylepred_jax.layout import FrameLayout
+from stylepred_jax.models import deferred
 from stylepred_jax.models.registry import from_block, register_model
 
 _D = model_defaults()   # every default is the config's (configs/base.py)
+
+# From this width on, a training unroll forms each recurrent kernel's dW as one product over
+# all its time steps, seed encoder and rollout together (`models/deferred.py`), instead of one
+# product and one pass over the kernel's accumulator per step. Equal up to rounding; below it
+# (the CPU-sized runs) the gradients keep their bits (docs/performance.md).
+DEFER_MIN_HIDDEN = 512
+
+
+def _matmul(name: str, x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
+  return x @ w
+
+
+def _step_dot(module: nn.Module):
+  """The step's `dot(name, x, w)`: a `deferred.product` (x @ w unless deferred)."""
+  return lambda name, x, w: deferred.product(module, name, x, w, jnp.matmul)
 
 _glorot = nn.initializers.glorot_uniform()
 
@@ -54,21 +70,31 @@ class Seq2Seq(nn.Module):
     self.wo = self.param("out_kernel", _uniform(0.04), (h, d))
     self.bo = self.param("out_bias", _uniform(0.04), (d,))
 
-  def _gru(self, x, h):
-    g = jax.nn.sigmoid(jnp.concatenate([x, h], -1) @ self.wg + self.bg)
+  @property
+  def defers_weight_grads(self) -> bool:
+    return self.hidden >= DEFER_MIN_HIDDEN
+
+  def deferred_param_grads(self, dw: dict) -> dict:
+    """`deferred.weight_grads`'s products, placed in the parameter tree."""
+    return {"gates_kernel": dw["gates"], "candidate_kernel": dw["candidate"]}
+
+  def _gru(self, x, h, dot=_matmul):
+    g = jax.nn.sigmoid(dot("gates", jnp.concatenate([x, h], -1), self.wg) + self.bg)
     r, u = jnp.split(g, 2, axis=-1)
-    c = jnp.tanh(jnp.concatenate([x, r * h], -1) @ self.wc + self.bc)
+    c = jnp.tanh(dot("candidate", jnp.concatenate([x, r * h], -1), self.wc) + self.bc)
     return u * h + (1.0 - u) * c
 
   def init_carry(self, seed):
     chex.assert_rank(seed, 3)
-    h0 = jnp.zeros((seed.shape[0], self.hidden), seed.dtype)
+    b, hid = seed.shape[0], self.hidden
     enc = jnp.swapaxes(seed[:, -self.num_cond:-1], 0, 1)
-    h, _ = jax.lax.scan(lambda h, x: (self._gru(x, h), None), h0, enc)
+    t = enc.shape[0]
+    h = deferred.scan(self, lambda h, x, dot: self._gru(x, h, dot), jnp.zeros((b, hid), seed.dtype),
+                      enc, {"gates": (t, b, 2 * hid), "candidate": (t, b, hid)})
     return {"h": h, "x": seed[:, -1]}
 
   def step(self, carry, train: bool = False):
-    h = self._gru(carry["x"], carry["h"])
+    h = self._gru(carry["x"], carry["h"], _step_dot(self))
     pred = carry["x"] + h @ self.wo + self.bo
     return pred, {"h": h, "x": carry["x"]}, {"last": carry["x"]}
 
@@ -108,19 +134,29 @@ class TPRNN(nn.Module):
     self.mlp = [nn.Dense(256, kernel_init=_glorot), nn.Dense(128, kernel_init=_glorot),
                 nn.Dense(d, kernel_init=_glorot)]
 
+  @property
+  def defers_weight_grads(self) -> bool:
+    return self.hidden >= DEFER_MIN_HIDDEN
+
+  def deferred_param_grads(self, dw: dict) -> dict:
+    """`deferred.weight_grads`'s products, placed in the parameter tree."""
+    return {"lstm0_kernel": dw["lstm0"], "lstm1_kernel": dw["lstm1"]}
+
   @staticmethod
-  def _lstm(w, b, x, state):
-    c, h = state
-    i, j, f, o = jnp.split(jnp.concatenate([x, h], -1) @ w + b, 4, axis=-1)
+  def _lstm(z, state):
+    """TF1 BasicLSTMCell from its gate pre-activations z = [x, h] W + b."""
+    c, _ = state
+    i, j, f, o = jnp.split(z, 4, axis=-1)
     c = c * jax.nn.sigmoid(f + 1.0) + jax.nn.sigmoid(i) * jnp.tanh(j)
     return c, jnp.tanh(c) * jax.nn.sigmoid(o)
 
-  def _update(self, s, u):
-    """One time step of the recurrent stack consuming velocity u at step s["t"]."""
-    s0 = self._lstm(self.w0, self.b0, u, s["l0"])
+  def _update(self, s, u, dot=_matmul):
+    """One time step of the recurrent stack consuming velocity u at step s["t"]; `dot(name,
+    x, w)` forms its two products (`deferred.scan` / `_step_dot`)."""
+    s0 = self._lstm(dot("lstm0", jnp.concatenate([u, s["l0"][1]], -1), self.w0) + self.b0, s["l0"])
     phase = (s["t"] - 1) % 2
     sel = jax.tree_util.tree_map(lambda a, b: jnp.where(phase == 0, a, b), s["l1p0"], s["l1p1"])
-    new = self._lstm(self.w1, self.b1, s0[1], sel)
+    new = self._lstm(dot("lstm1", jnp.concatenate([s0[1], sel[1]], -1), self.w1) + self.b1, sel)
     p0 = jax.tree_util.tree_map(lambda n, o: jnp.where(phase == 0, n, o), new, s["l1p0"])
     p1 = jax.tree_util.tree_map(lambda n, o: jnp.where(phase == 1, n, o), new, s["l1p1"])
     return dict(s, l0=s0, l1p0=p0, l1p1=p1, h0=s0[1], h1=new[1], t=s["t"] + 1)
@@ -142,13 +178,14 @@ class TPRNN(nn.Module):
          "t": jnp.zeros((), jnp.int32)}
     vel = jnp.concatenate([jnp.zeros_like(seed[:, :1]), seed[:, 1:] - seed[:, :-1]], 1)
     # Steps t = 0 .. num_cond - 2 consume ground-truth velocities (no prediction).
-    s, _ = jax.lax.scan(lambda s, u: (self._update(s, u), None), s,
-                        jnp.swapaxes(vel[:, :-1], 0, 1))
+    t = self.num_cond - 1
+    s = deferred.scan(self, self._update, s, jnp.swapaxes(vel[:, :-1], 0, 1),
+                      {"lstm0": (t, b, 4 * h), "lstm1": (t, b, 4 * h)})
     return dict(s, x=seed[:, -1], u=vel[:, -1])
 
   def step(self, carry, train: bool = False):
     pred = carry["x"] + self._head(carry["u"], carry["h0"], carry["h1"])
-    return pred, self._update(carry, carry["u"]), {"last": carry["x"]}
+    return pred, self._update(carry, carry["u"], _step_dot(self)), {"last": carry["x"]}
 
   def feed(self, carry, frame):
     return dict(carry, u=frame - carry["x"], x=frame)
