@@ -107,7 +107,7 @@ def make_loss_fn(model: nn.Module, tcfg, loss: str = "paper") -> Callable:
   `rollout` scan, teacher frames where `mask`); "mse": Martinez's loss on the
   same unroll; "joint_position": a chunk model's (siMLPe) one call and loss.
   With `probes` (`rollout.deferral_probes`) the unroll's deferred products'
-  inputs come back as terms["deferred"] (`value_and_grad`).
+  inputs come back as terms["deferred"], by phase (`value_and_grad`).
   """
   if loss not in ("paper", "mse", "joint_position"):
     raise ValueError(f"config.train.loss={loss!r}; expected 'paper', 'mse' or 'joint_position'")
@@ -138,8 +138,9 @@ def make_loss_fn(model: nn.Module, tcfg, loss: str = "paper") -> Callable:
 
 def value_and_grad(model: nn.Module, loss_fn: Callable, params, frames, mask, mask_rng, model_rng):
   """`((value, terms), grads)` of `make_loss_fn`'s loss; for a model that defers its large
-  products' weight gradients, those come from one product each over the unroll
-  (`models/deferred.py`) instead of one per step. Same gradient either way."""
+  products' weight gradients, those come from one product each over the unroll and, for
+  a model that encodes its seed frames in its own scan, that scan's steps too
+  (`models/deferred.py`), instead of one per step. Same gradient either way."""
   probes = None
   if not getattr(model, "chunk", 0):                     # a chunk model has no unroll
     probes = deferral_probes(model, params, frames[:, :model.num_cond], mask.shape[1])
@@ -149,7 +150,8 @@ def value_and_grad(model: nn.Module, loss_fn: Callable, params, frames, mask, ma
       lambda p, q: loss_fn(p, frames, mask, mask_rng, model_rng, q), argnums=(0, 1),
       has_aux=True)(params, probes)
   inputs = terms.pop("deferred")
-  dw = model.deferred_param_grads(deferred.weight_grads(deferred.joined(inputs), deferred.joined(cot)))
+  dw = model.deferred_param_grads(deferred.weight_grads(deferred.joined(inputs),    # init + step
+                                                        deferred.joined(cot)))
   return (value, terms), deferred.add_into(grads, dw)
 
 

@@ -263,7 +263,8 @@ def test_deferred_product_of_parts_needs_2d_parts_of_equal_rows():
   assert [x.shape for x in dw["p"]] == [(3, 4), (1, 4)] and float(dw["p"][1][0, 0]) == 10.0
   # two phases of one product: one stack of rows (`deferred.joined`), parts each
   both = deferred.joined({"init": {"m": {"p": (jnp.ones((3, 5, 3)), jnp.ones((3, 5, 1)))}},
-                          "step": {"m": {"p": (jnp.ones((2, 5, 3)), jnp.ones((2, 5, 1)))}, "q": jnp.ones((2, 1))}})
+                          "step": {"m": {"p": (jnp.ones((2, 5, 3)), jnp.ones((2, 5, 1)))},
+                                   "q": jnp.ones((2, 1))}})
   assert [x.shape for x in both["m"]["p"]] == [(5, 5, 3), (5, 5, 1)] and both["q"].shape == (2, 1)
   with pytest.raises(ValueError, match="expected 'init' and/or 'step'"):
     deferred.joined({"steps": {}})
