@@ -116,11 +116,10 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
     teacher: (B, horizon, D) ground-truth continuation, for teacher forcing.
     teacher_mask: (B, horizon) bool, True where the ground truth is fed.
     stop_feedback_grad: no gradient through fed-back predictions.
-    probes: zero probes (`deferral_probes`) for a model's deferred products,
-      `{"step": ..., "init": ...}` (the rollout's steps; init_carry's own scan); their
-      cotangents and aux["deferred"] (the products' inputs in the same two phases,
-      stacked on axis 0 as the probes are) give the weights' gradients
-      (`models/deferred.py`).
+    probes: zero probes (`deferral_probes`) for a model's deferred products, `{"step",
+      "init"}` (the rollout's steps; init_carry's own scan); their cotangents and
+      aux["deferred"] (the products' inputs by phase, stacked on axis 0 as the probes
+      are) give the weights' gradients (`models/deferred.py`).
     unroll: `lax.scan`'s unroll (True: the whole horizon as straight-line code, which the
       paper-size training unroll runs faster; docs/performance.md). Same values, but the
       compiler may round differently.
@@ -153,13 +152,9 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
     return feed(carry, frame), (pred, aux)
 
   _, (preds, aux) = jax.lax.scan(body, carry, xs, unroll=unroll)
-  inputs = {"step": aux.pop("deferred")} if "deferred" in aux else {}
-  if init_inputs is not None:
-    inputs["init"] = init_inputs
+  inputs = {k: v for k, v in (("step", aux.pop("deferred", None)), ("init", init_inputs)) if v}
   swap = lambda a: jnp.swapaxes(a, 0, 1) if a.ndim >= 2 else a
-  aux = jax.tree_util.tree_map(swap, aux)
-  if inputs:
-    aux["deferred"] = inputs
+  aux = dict(jax.tree_util.tree_map(swap, aux), **({"deferred": inputs} if inputs else {}))
   return jnp.swapaxes(preds, 0, 1), aux
 
 
