@@ -62,6 +62,12 @@ def product(module: nn.Module, name: str, x: jnp.ndarray, w: jnp.ndarray,
   return module.perturb(name, fn(x, jax.lax.stop_gradient(w)), collection=PROBES)
 
 
+def matmul(name: str, x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
+  """The plain `dot(name, x, w)` of a `scan` body: x @ w (`name` unused)."""
+  del name
+  return x @ w
+
+
 def scan(module: nn.Module, body: Callable, carry: Any, xs: Any,
          shapes: dict[str, tuple[int, ...]]) -> Any:
   """`lax.scan` of `body(carry, x, dot) -> carry` over `xs`; the final carry.
@@ -73,7 +79,7 @@ def scan(module: nn.Module, body: Callable, carry: Any, xs: Any,
   stacked by the scan, go to `INPUTS`. Without deferral nothing else runs.
   """
   if not active(module):
-    return jax.lax.scan(lambda c, x: (body(c, x, lambda n, a, w: a @ w), None), carry, xs)[0]
+    return jax.lax.scan(lambda c, x: (body(c, x, matmul), None), carry, xs)[0]
   for n, s in shapes.items():
     if module.is_mutable_collection(PROBES) and not module.has_variable(PROBES, n):
       module.put_variable(PROBES, n, jnp.zeros(s, jnp.float32))

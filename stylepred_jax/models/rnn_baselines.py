@@ -27,10 +27,6 @@ _D = model_defaults()   # every default is the config's (configs/base.py)
 DEFER_MIN_HIDDEN = 512
 
 
-def _matmul(name: str, x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
-  return x @ w
-
-
 def _step_dot(module: nn.Module):
   """The step's `dot(name, x, w)`: a `deferred.product` (x @ w unless deferred)."""
   return lambda name, x, w: deferred.product(module, name, x, w, jnp.matmul)
@@ -78,7 +74,7 @@ class Seq2Seq(nn.Module):
     """`deferred.weight_grads`'s products, placed in the parameter tree."""
     return {"gates_kernel": dw["gates"], "candidate_kernel": dw["candidate"]}
 
-  def _gru(self, x, h, dot=_matmul):
+  def _gru(self, x, h, dot=deferred.matmul):
     g = jax.nn.sigmoid(dot("gates", jnp.concatenate([x, h], -1), self.wg) + self.bg)
     r, u = jnp.split(g, 2, axis=-1)
     c = jnp.tanh(dot("candidate", jnp.concatenate([x, r * h], -1), self.wc) + self.bc)
@@ -150,7 +146,7 @@ class TPRNN(nn.Module):
     c = c * jax.nn.sigmoid(f + 1.0) + jax.nn.sigmoid(i) * jnp.tanh(j)
     return c, jnp.tanh(c) * jax.nn.sigmoid(o)
 
-  def _update(self, s, u, dot=_matmul):
+  def _update(self, s, u, dot=deferred.matmul):
     """One time step of the recurrent stack consuming velocity u at step s["t"]; `dot(name,
     x, w)` forms its two products (`deferred.scan` / `_step_dot`)."""
     s0 = self._lstm(dot("lstm0", jnp.concatenate([u, s["l0"][1]], -1), self.w0) + self.b0, s["l0"])
