@@ -1,7 +1,7 @@
 """Speed of the paper-size model against this machine's floor (docs/performance.md).
 
   python benchmarks/bench_train.py [--steps 20] [--rounds 5] [--kernels fast|plain] [--unroll 10]
-      [--no_pipeline] [--no_defer] [--no_reuse_host_memory]
+      [--no_pipeline] [--no_defer] [--no_reuse_host_memory] [--no_transposed_floor]
 
 Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
 81-D Xia frame (25 joints), random frames. Prints, for the train step (batch
@@ -9,8 +9,8 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
 
   * time, steps/s or sequence-steps/s;
   * the floor: the matmul FLOPs the model needs, each group divided by this
-    machine's matmul rate measured *at that group's shape* in this run
-    (recurrent LSTM matmuls and their two backward shapes, the GMM layer; the
+    machine's matmul rate measured *at that group's shape* in this run (the
+    best of its operand layouts and of the transposed problem's; recurrent LSTM matmuls and their two backward shapes, the GMM layer; the
     small rest at the best measured rate). Each window is re-encoded from a
     zero LSTM state, so the first cell step of each LSTM has no recurrent
     matmul: 3 recurrent matmuls per window for N = 5, not 5. Three floors: the
@@ -75,19 +75,28 @@ def _time(fn, *args, reps: int, rounds: int = 3) -> float:
 
 
 _RATES: dict[tuple[int, int, int], float] = {}
+_TRANSPOSED_PROBLEM = True      # --no_transposed_floor: the eighth round's floor, for comparison
+
+
+def _layouts_seconds(m: int, k: int, n: int) -> float:
+  """Best seconds of an (m, k) @ (k, n) float32 product over its three operand layouts
+  (A B, A (B^T)^T, (A^T)^T B), which XLA:CPU runs at different rates."""
+  a = jax.random.normal(jax.random.PRNGKey(0), (m, k))
+  b = jax.random.normal(jax.random.PRNGKey(1), (k, n))
+  reps = max(3, int(2e9 // (2 * m * k * n)))
+  forms = ((jnp.dot, a, b),
+           (lambda x, yt: jnp.einsum("mk,nk->mn", x, yt), a, jnp.asarray(b.T)),
+           (lambda xt, y: jnp.einsum("km,kn->mn", xt, y), jnp.asarray(a.T), b))
+  return min(_time(jax.jit(f), x, y, reps=reps) for f, x, y in forms)
 
 
 def matmul_seconds(m: int, k: int, n: int) -> float:
-  """Measured seconds of one (m, k) @ (k, n) float32 product on this machine: the best of its
-  three operand layouts (A B, A (B^T)^T, (A^T)^T B), since XLA:CPU runs them at different rates."""
+  """Measured seconds of one (m, k) @ (k, n) float32 product on this machine: the best of
+  its operand layouts and those of the transposed problem (B^T A^T)^T, whose rates differ
+  on XLA:CPU most for few rows (docs/performance.md, ninth round)."""
   if (m, k, n) not in _RATES:
-    a = jax.random.normal(jax.random.PRNGKey(0), (m, k))
-    b = jax.random.normal(jax.random.PRNGKey(1), (k, n))
-    reps = max(3, int(2e9 // (2 * m * k * n)))
-    forms = ((jnp.dot, a, b),
-             (lambda x, yt: jnp.einsum("mk,nk->mn", x, yt), a, jnp.asarray(b.T)),
-             (lambda xt, y: jnp.einsum("km,kn->mn", xt, y), jnp.asarray(a.T), b))
-    _RATES[(m, k, n)] = min(_time(jax.jit(f), x, y, reps=reps) for f, x, y in forms)
+    t = _layouts_seconds(m, k, n)
+    _RATES[(m, k, n)] = min(t, _layouts_seconds(n, k, m)) if _TRANSPOSED_PROBLEM else t
   return _RATES[(m, k, n)]
 
 
@@ -320,10 +329,14 @@ def main():
                   help="JAX's and glibc's defaults (config.reuse_host_memory=False; host.py)")
   ap.add_argument("--skip_main_job", action="store_true")
   ap.add_argument("--skip_rnn", action="store_true", help="no lines for the RNN baselines")
+  ap.add_argument("--no_transposed_floor", action="store_true",
+                  help="price each product at its own operand layouts only (the floor before the ninth round)")
   ap.add_argument("--loop_steps", type=int, default=200, help="steps of each loop measurement (0: skip)")
   args = ap.parse_args()
   # As the experiment mains run (config.reuse_host_memory), before any JAX computation.
   hostmem = {} if args.no_reuse_host_memory else host.reuse_host_memory()
+  global _TRANSPOSED_PROBLEM
+  _TRANSPOSED_PROBLEM = not args.no_transposed_floor
 
   if args.no_pipeline:
     kernels.PIPELINE_MIN_HIDDEN = 2**31
@@ -402,7 +415,8 @@ def main():
 
   print(f"device: {jax.devices()[0].device_kind} x{jax.device_count()}  jax {jax.__version__}  "
         f"kernels={args.kernels}{' no_cache' if args.no_cache else ''}"
-        f"{' no_pipeline' if args.no_pipeline else ''}{' no_defer' if args.no_defer else ''}  "
+        f"{' no_pipeline' if args.no_pipeline else ''}{' no_defer' if args.no_defer else ''}"
+        f"{' no_transposed_floor' if args.no_transposed_floor else ''}  "
         f"host memory reused: {all(hostmem.values()) if hostmem else False}")
   print(f"model: paper size, lstm_hidden={h}, {nparams / 1e6:.2f} M params, frame 81-D (25 joints), N={n}")
   print("floors: N frames encoded / 1 frame / 1 frame with the products at the shapes run")

@@ -22,11 +22,12 @@ def _max_err(a, b):
              zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
 
 
-@pytest.mark.parametrize("nt_dots", [False, True])
+@pytest.mark.parametrize("products", kernels.PRODUCTS)
 @pytest.mark.parametrize("n", [2, 3, 5, 6])
-def test_interleaved_lstms_equal_flax_rnn(n, nt_dots):
+def test_interleaved_lstms_equal_flax_rnn(n, products):
   """Zero-state first step, lock-step batched recurrent matmul == two nn.RNN(OptimizedLSTMCell),
-  with the recurrent products as plain or as NT dots (`kernels._recurrent`'s custom VJP)."""
+  with the recurrent products plain or as transposed problems (`kernels._recurrent` and
+  `_recurrent_dx_t`, custom VJPs)."""
   hid = 48
   x = jax.random.normal(jax.random.PRNGKey(0), (4, n, 6))
 
@@ -42,12 +43,23 @@ def test_interleaved_lstms_equal_flax_rnn(n, nt_dots):
                                   params)
   plain = lambda p, x: Plain().apply({"params": p}, x)
   fast = lambda p, x: kernels.interleaved_lstms(x, p["OptimizedLSTMCell_0"], p["OptimizedLSTMCell_1"],
-                                                nt_dots=nt_dots)
+                                                products=products)
   assert _max_err(plain(params, x), fast(params, x)) < 1e-5
   loss = lambda f: (lambda p, x: jnp.sum(jnp.sin(f(p, x))))
   gp = jax.grad(loss(plain), argnums=(0, 1))(params, x)
   gf = jax.grad(loss(fast), argnums=(0, 1))(params, x)
   assert _max_err(gp, gf) < 1e-5
+
+
+def test_recurrent_product_forms_by_width_and_rows():
+  """Transposed problems only from the width on and for few rows; a bad form is named."""
+  assert kernels.product_form(256, 32) == "plain"                  # the :cpu runs keep their bits
+  assert kernels.product_form(1024, 32) == "transposed"
+  assert kernels.product_form(1024, 64) == "transposed_dx"
+  assert kernels.product_form(1024, 256) == "plain"
+  with pytest.raises(ValueError, match="products='nt'"):
+    kernels.interleaved_lstms(jnp.zeros((2, 3, 6)), *[kernels.lstm_param_tree(
+        jax.random.PRNGKey(0), 6, 8)] * 2, products="nt")
 
 
 @pytest.mark.parametrize("dot_vjp,lanes", [(False, 0), (True, 0), (False, 4), (True, 16)])
@@ -135,21 +147,22 @@ def test_predict_fn_traces_once():
 @pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 7])
 def test_pipelined_lstms_equal_window_lstms(n):
   """`pipeline_step` over a rollout's sliding windows == `interleaved_lstms` on each window,
-  from the state `pipeline_init` makes; values and gradients (plain and NT products)."""
+  from the state `pipeline_init` makes; values and gradients (each of `kernels.PRODUCTS`)."""
   hid = 24
   x = jax.random.normal(jax.random.PRNGKey(0), (3, n + 5, 6))
   trees = [jax.tree_util.tree_map(lambda p: p + 0.1, kernels.lstm_param_tree(jax.random.PRNGKey(k), 6, hid))
            for k in (1, 2)]
 
   def piped(trees, x, nt):
-    st, outs = kernels.pipeline_init(x[:, :n], *trees, nt_dots=nt), []
+    st, outs = kernels.pipeline_init(x[:, :n], *trees, products=nt), []
     for s in range(6):
-      h, st = kernels.pipeline_step(x[:, s:s + n], st, *trees, nt_dots=nt)
+      h, st = kernels.pipeline_step(x[:, s:s + n], st, *trees, products=nt)
       outs.append(h)
     return jnp.stack(outs)
 
-  window = lambda trees, x: jnp.stack([kernels.interleaved_lstms(x[:, s:s + n], *trees) for s in range(6)])
-  for nt in (False, True):
+  window = lambda trees, x: jnp.stack([kernels.interleaved_lstms(x[:, s:s + n], *trees, products="plain")
+                                       for s in range(6)])
+  for nt in kernels.PRODUCTS:
     assert _max_err(window(trees, x), piped(trees, x, nt)) < 1e-5
     loss = lambda f: (lambda t, x: jnp.sum(jnp.sin(f(t, x))))
     gw = jax.grad(loss(window), argnums=(0, 1))(trees, x)

@@ -9,8 +9,8 @@ as plain `jax.numpy` arranged for XLA:CPU, on parameter trees that are
   step of each LSTM has no recurrent matmul and no forget gate, and the two
   LSTMs advance in lock-step: at step t both read one frame, so their
   recurrent matmuls are one batched `dot_general` over a stacked weight.
-  From width `NT_MIN_HIDDEN` on and below `NT_MAX_ROWS` rows, those products
-  run as NT dots (`_recurrent`).
+  From width `NT_MIN_HIDDEN` on, those products of few rows and their
+  backward's dh run as transposed problems (`_t_dot`, `_rec_fn`).
   Equal to `flax.linen.RNN(OptimizedLSTMCell)` run on frames 1, 3, 5, ... and
   2, 4, ... (tests/test_kernels.py).
 * `pipeline_init` / `pipeline_step`: the same encoder inside a rollout, where
@@ -77,14 +77,22 @@ def _gates(z: jnp.ndarray):
   return jax.nn.sigmoid(i), jax.nn.sigmoid(f), jnp.tanh(g), jax.nn.sigmoid(o)
 
 
+def _t_dot(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+  """a @ b^T computed as the transposed problem (b @ a^T)^T.
+
+  For a of few rows (B <= 64) against a (1024 x 4096) weight b, XLA:CPU's library
+  runs b a^T 1.2-1.8x faster than any operand layout of a b^T: the weight is the
+  streamed operand, not the one packed on every call (docs/performance.md, ninth
+  round). The barrier keeps XLA from folding the transpose back into the product.
+  """
+  return jnp.swapaxes(jax.lax.optimization_barrier(jnp.einsum("...nk,...mk->...nm", b, a)), -1, -2)
+
+
 @jax.custom_vjp
 def _recurrent(h: jnp.ndarray, w: jnp.ndarray, wt: jnp.ndarray) -> jnp.ndarray:
-  """h @ w with `wt` = w transposed (materialised): every product is an NT dot.
-
-  XLA:CPU runs x @ Y^T well above x @ Y at these shapes (docs/performance.md),
-  so the forward contracts with `wt` and the backward's dh = g w^T with `w`.
-  """
-  return jnp.einsum("...bh,...gh->...bg", h, wt)
+  """h @ w with `wt` = w transposed (materialised): forward h wt^T and backward dh = g w^T
+  both as transposed problems (`_t_dot`), dW = h^T g as usual."""
+  return _t_dot(h, wt)
 
 
 def _recurrent_fwd(h, w, wt):
@@ -93,10 +101,28 @@ def _recurrent_fwd(h, w, wt):
 
 def _recurrent_bwd(res, g):
   h, w = res
-  return (jnp.einsum("...bg,...hg->...bh", g, w), jnp.einsum("...bh,...bg->...hg", h, g), None)
+  return _t_dot(g, w), jnp.einsum("...bh,...bg->...hg", h, g), None
 
 
 _recurrent.defvjp(_recurrent_fwd, _recurrent_bwd)
+
+
+@jax.custom_vjp
+def _recurrent_dx_t(h: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
+  """h @ w as the plain product; its backward's dh = g w^T as a transposed problem."""
+  return jnp.einsum("...bh,...hg->...bg", h, w)
+
+
+def _recurrent_dx_t_fwd(h, w):
+  return _recurrent_dx_t(h, w), (h, w)
+
+
+def _recurrent_dx_t_bwd(res, g):
+  h, w = res
+  return _t_dot(g, w), jnp.einsum("...bh,...bg->...hg", h, g)
+
+
+_recurrent_dx_t.defvjp(_recurrent_dx_t_fwd, _recurrent_dx_t_bwd)
 
 
 def _transposed(w: jnp.ndarray) -> jnp.ndarray:
@@ -105,12 +131,15 @@ def _transposed(w: jnp.ndarray) -> jnp.ndarray:
   return jax.lax.optimization_barrier(jnp.swapaxes(jax.lax.stop_gradient(w), -1, -2))
 
 
-# The recurrent products run as NT dots (`_recurrent`) from this hidden size on and below
-# NT_MAX_ROWS rows: there they measured 1.4-2x faster on XLA:CPU (slower at H = 256); from 64
-# rows on the plain product is as fast and needs no transposed copy of the weight, which a
-# train step would make afresh each step (docs/performance.md).
+# From this hidden size on the recurrent products of few rows run as transposed problems
+# (`_t_dot`): below NT_MAX_ROWS rows forward and backward (`_recurrent`, on a transposed
+# copy of the weight made once a step), below DX_T_MAX_ROWS the backward's dh only
+# (`_recurrent_dx_t`: a forward of 64 rows is as fast plain, without the copy). Below
+# the width the products stay plain, so the `:cpu` runs keep their bits (docs/performance.md).
 NT_MIN_HIDDEN = 512
 NT_MAX_ROWS = 64
+DX_T_MAX_ROWS = 128
+PRODUCTS = ("plain", "transposed", "transposed_dx")
 
 
 def _lstm_plan(n: int) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -136,22 +165,35 @@ def _cell(z: jnp.ndarray, c: jnp.ndarray):
   return c, o * jnp.tanh(c)
 
 
-def _rec_fn(hid: int, nt_dots: bool | None, rows: int):
-  """The recurrent product h @ w for `rows` rows: an NT dot or the plain one (same values)."""
-  nt = (hid >= NT_MIN_HIDDEN and rows < NT_MAX_ROWS) if nt_dots is None else nt_dots
-  return (lambda h, w: _recurrent(h, w, _transposed(w))) if nt else (
-      lambda h, w: jnp.einsum("...bh,...hg->...bg", h, w))
+def product_form(hid: int, rows: int) -> str:
+  """The `PRODUCTS` entry the recurrent products of width `hid` and `rows` rows use by default."""
+  if hid < NT_MIN_HIDDEN or rows >= DX_T_MAX_ROWS:
+    return "plain"
+  return "transposed" if rows < NT_MAX_ROWS else "transposed_dx"
+
+
+def _rec_fn(hid: int, products: str | None, rows: int):
+  """The recurrent product h @ w for `rows` rows in one of `PRODUCTS` (same values);
+  default: `product_form`."""
+  products = product_form(hid, rows) if products is None else products
+  if products == "transposed":
+    return lambda h, w: _recurrent(h, w, _transposed(w))
+  if products == "transposed_dx":
+    return _recurrent_dx_t
+  if products != "plain":
+    raise ValueError(f"kernels: products={products!r}; expected one of {PRODUCTS} or None")
+  return lambda h, w: jnp.einsum("...bh,...hg->...bg", h, w)
 
 
 def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
-                      nt_dots: bool | None = None) -> jnp.ndarray:
+                      products: str | None = None) -> jnp.ndarray:
   """Final hidden states of LSTM_1 over x[:, 0::2] and LSTM_2 over x[:, 1::2], from zero state.
 
   Args:
     x: (B, N, I) window inputs, N >= 2 (static).
     lstm1, lstm2: parameter trees as `lstm_param_tree` makes them.
-    nt_dots: run the recurrent products through `_recurrent` (same values, another
-      operand layout); default: from `NT_MIN_HIDDEN` on.
+    products: how the recurrent products run, one of `PRODUCTS` (same values, other
+      operand layouts); default: `_rec_fn`'s rule.
 
   Returns:
     (B, 2H): [h_1, h_2], the last outputs of the two LSTMs concatenated.
@@ -159,7 +201,7 @@ def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
   wi1, wh1, b1 = _fused(lstm1)
   wi2, wh2, b2 = _fused(lstm2)
   hid = wh1.shape[0]
-  rec = _rec_fn(hid, nt_dots, x.shape[0])
+  rec = _rec_fn(hid, products, x.shape[0])
   # Input projections of every frame at once (tiny: I = 6), biases folded in.
   z1 = jnp.einsum("bti,ig->btg", x[:, 0::2], wi1) + b1                # (B, L1, 4H)
   z2 = jnp.einsum("bti,ig->btg", x[:, 1::2], wi2) + b2                # (B, L2, 4H)
@@ -187,7 +229,7 @@ PIPELINE_MIN_HIDDEN = 512
 
 
 def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
-                  nt_dots: bool | None = None) -> tuple:
+                  products: str | None = None) -> tuple:
   """The in-flight LSTM states `pipeline_step` expects before the first window `x` (B, N, I).
 
   Entry j of LSTM k (L steps, first position o) is the state after step j + 1 of the
@@ -202,7 +244,7 @@ def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
     wi, wh, b = _fused(tree)
     hid = wh.shape[0]
     # plain by default: no transposed weight copy for one product
-    rec = _rec_fn(hid, False if nt_dots is None else nt_dots, x.shape[0])
+    rec = _rec_fn(hid, products or "plain", x.shape[0])
     hs, cs = [], []
     for j in range(steps - 2):
       v = steps - 3 - j
@@ -216,7 +258,7 @@ def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
 
 
 def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
-                  nt_dots: bool | None = None, product=None) -> tuple[jnp.ndarray, tuple]:
+                  products: str | None = None, product=None) -> tuple[jnp.ndarray, tuple]:
   """`interleaved_lstms(x)` for a rollout's window, one recurrent product per LSTM.
 
   In a rollout window s + 1 is window s slid by one frame, and each window's
@@ -251,7 +293,7 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
     rows = (steps - 1) * bsz
     h = jnp.concatenate(hp) if len(hp) > 1 else h0                             # row t B + b: step t + 1
     xin = jnp.swapaxes(x[:, steps + o:2 * steps - 1 + o], 0, 1).reshape(rows, -1)   # its frames
-    rec = _rec_fn(hid, nt_dots, rows)
+    rec = _rec_fn(hid, products, rows)
     z = product(k, (h, xin, jnp.ones((rows, 1), h.dtype)), (wh, wi, b[None]),   # (rows, 4H)
                 lambda xs, ws: (xs[1] @ ws[1] + ws[2]) + rec(xs[0], ws[0]))
     cs, hs = zip(*[_cell(z[t * bsz:(t + 1) * bsz], cp[t]) for t in range(steps - 1)])
