@@ -26,8 +26,8 @@ def _max_err(a, b):
 @pytest.mark.parametrize("n", [2, 3, 5, 6])
 def test_interleaved_lstms_equal_flax_rnn(n, products):
   """Zero-state first step, lock-step batched recurrent matmul == two nn.RNN(OptimizedLSTMCell),
-  with the recurrent products plain or as transposed problems (`kernels._recurrent` and
-  `_recurrent_dx_t`, custom VJPs)."""
+  with the recurrent products plain or as transposed problems (`kernels.matmul_t` and
+  `matmul_dx_t`, custom VJPs)."""
   hid = 48
   x = jax.random.normal(jax.random.PRNGKey(0), (4, n, 6))
 

@@ -69,7 +69,7 @@ def matmul(name: str, x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
 
 
 def scan(module: nn.Module, body: Callable, carry: Any, xs: Any,
-         shapes: dict[str, tuple[int, ...]]) -> Any:
+         shapes: dict[str, tuple[int, ...]], fn: Callable = jnp.matmul) -> Any:
   """`lax.scan` of `body(carry, x, dot) -> carry` over `xs`; the final carry.
 
   `body`'s products are `dot(name, x, w)` = x @ w, x (rows, in). Under deferral
@@ -91,7 +91,7 @@ def scan(module: nn.Module, body: Callable, carry: Any, xs: Any,
 
     def dot(n, a, w):
       seen[n] = a
-      return a @ jax.lax.stop_gradient(w) + probe[n]
+      return fn(a, jax.lax.stop_gradient(w)) + probe[n]
     return body(c, x, dot), seen
   carry, inputs = jax.lax.scan(step, carry, (xs, probes))
   for n, a in inputs.items():

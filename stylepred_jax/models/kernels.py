@@ -89,40 +89,32 @@ def _t_dot(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
 
 
 @jax.custom_vjp
-def _recurrent(h: jnp.ndarray, w: jnp.ndarray, wt: jnp.ndarray) -> jnp.ndarray:
-  """h @ w with `wt` = w transposed (materialised): forward h wt^T and backward dh = g w^T
-  both as transposed problems (`_t_dot`), dW = h^T g as usual."""
-  return _t_dot(h, wt)
+def matmul_t(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
+  """x @ w for few rows of x: forward x w = x (w^T)^T on a transposed copy of w and the
+  backward's dx = g w^T, both as transposed problems (`_t_dot`); dw = x^T g as usual.
+
+  The copy is made where the product is traced; XLA makes it once for products on the
+  same weight (the unrolled training steps) and hoists it out of a scan.
+  """
+  return _t_dot(x, _transposed(w))
 
 
-def _recurrent_fwd(h, w, wt):
-  return _recurrent(h, w, wt), (h, w)
+def _t_bwd(res, g):
+  """The backward of `matmul_t` and `matmul_dx_t`: dx = g w^T transposed, dw = x^T g."""
+  x, w = res
+  return _t_dot(g, w), jnp.einsum("...bh,...bg->...hg", x, g)
 
 
-def _recurrent_bwd(res, g):
-  h, w = res
-  return _t_dot(g, w), jnp.einsum("...bh,...bg->...hg", h, g), None
-
-
-_recurrent.defvjp(_recurrent_fwd, _recurrent_bwd)
+matmul_t.defvjp(lambda x, w: (matmul_t(x, w), (x, w)), _t_bwd)
 
 
 @jax.custom_vjp
-def _recurrent_dx_t(h: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
-  """h @ w as the plain product; its backward's dh = g w^T as a transposed problem."""
-  return jnp.einsum("...bh,...hg->...bg", h, w)
+def matmul_dx_t(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
+  """x @ w as the plain product; its backward's dx = g w^T as a transposed problem."""
+  return jnp.einsum("...bh,...hg->...bg", x, w)
 
 
-def _recurrent_dx_t_fwd(h, w):
-  return _recurrent_dx_t(h, w), (h, w)
-
-
-def _recurrent_dx_t_bwd(res, g):
-  h, w = res
-  return _t_dot(g, w), jnp.einsum("...bh,...bg->...hg", h, g)
-
-
-_recurrent_dx_t.defvjp(_recurrent_dx_t_fwd, _recurrent_dx_t_bwd)
+matmul_dx_t.defvjp(lambda x, w: (matmul_dx_t(x, w), (x, w)), _t_bwd)
 
 
 def _transposed(w: jnp.ndarray) -> jnp.ndarray:
@@ -132,9 +124,9 @@ def _transposed(w: jnp.ndarray) -> jnp.ndarray:
 
 
 # From this hidden size on the recurrent products of few rows run as transposed problems
-# (`_t_dot`): below NT_MAX_ROWS rows forward and backward (`_recurrent`, on a transposed
+# (`_t_dot`): below NT_MAX_ROWS rows forward and backward (`matmul_t`, on a transposed
 # copy of the weight made once a step), below DX_T_MAX_ROWS the backward's dh only
-# (`_recurrent_dx_t`: a forward of 64 rows is as fast plain, without the copy). Below
+# (`matmul_dx_t`: a forward of 64 rows is about as fast plain, without the copy). Below
 # the width the products stay plain, so the `:cpu` runs keep their bits (docs/performance.md).
 NT_MIN_HIDDEN = 512
 NT_MAX_ROWS = 64
@@ -177,9 +169,9 @@ def _rec_fn(hid: int, products: str | None, rows: int):
   default: `product_form`."""
   products = product_form(hid, rows) if products is None else products
   if products == "transposed":
-    return lambda h, w: _recurrent(h, w, _transposed(w))
+    return matmul_t
   if products == "transposed_dx":
-    return _recurrent_dx_t
+    return matmul_dx_t
   if products != "plain":
     raise ValueError(f"kernels: products={products!r}; expected one of {PRODUCTS} or None")
   return lambda h, w: jnp.einsum("...bh,...hg->...bg", h, w)

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 from stylepred_jax.configs.base import model_defaults
 from stylepred_jax.layout import FrameLayout
-from stylepred_jax.models import deferred
+from stylepred_jax.models import deferred, kernels
 from stylepred_jax.models.registry import from_block, register_model
 
 _D = model_defaults()   # every default is the config's (configs/base.py)
@@ -27,9 +27,16 @@ _D = model_defaults()   # every default is the config's (configs/base.py)
 DEFER_MIN_HIDDEN = 512
 
 
+def _matmul(module: nn.Module):
+  """The recurrent products' form: with the deferral (from `DEFER_MIN_HIDDEN`) forward and
+  dx as transposed problems (`kernels.matmul_t`: 16-row products run 1.5-3x faster so),
+  below it the plain product, so the CPU-sized runs keep their bits (docs/performance.md)."""
+  return kernels.matmul_t if module.defers_weight_grads else jnp.matmul
+
+
 def _step_dot(module: nn.Module):
   """The step's `dot(name, x, w)`: a `deferred.product` (x @ w unless deferred)."""
-  return lambda name, x, w: deferred.product(module, name, x, w, jnp.matmul)
+  return lambda name, x, w: deferred.product(module, name, x, w, _matmul(module))
 
 _glorot = nn.initializers.glorot_uniform()
 
@@ -86,7 +93,7 @@ class Seq2Seq(nn.Module):
     enc = jnp.swapaxes(seed[:, -self.num_cond:-1], 0, 1)
     t = enc.shape[0]
     h = deferred.scan(self, lambda h, x, dot: self._gru(x, h, dot), jnp.zeros((b, hid), seed.dtype),
-                      enc, {"gates": (t, b, 2 * hid), "candidate": (t, b, hid)})
+                      enc, {"gates": (t, b, 2 * hid), "candidate": (t, b, hid)}, _matmul(self))
     return {"h": h, "x": seed[:, -1]}
 
   def step(self, carry, train: bool = False):
@@ -176,7 +183,7 @@ class TPRNN(nn.Module):
     # Steps t = 0 .. num_cond - 2 consume ground-truth velocities (no prediction).
     t = self.num_cond - 1
     s = deferred.scan(self, self._update, s, jnp.swapaxes(vel[:, :-1], 0, 1),
-                      {"lstm0": (t, b, 4 * h), "lstm1": (t, b, 4 * h)})
+                      {"lstm0": (t, b, 4 * h), "lstm1": (t, b, 4 * h)}, _matmul(self))
     return dict(s, x=seed[:, -1], u=vel[:, -1])
 
   def step(self, carry, train: bool = False):
