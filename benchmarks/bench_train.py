@@ -10,8 +10,9 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
   * time, steps/s or sequence-steps/s;
   * the floor: the matmul FLOPs the model needs, each group divided by this
     machine's matmul rate measured *at that group's shape* in this run (the
-    best of its operand layouts and of the transposed problem's; recurrent LSTM matmuls and their two backward shapes, the GMM layer; the
-    small rest at the best measured rate). Each window is re-encoded from a
+    best of its operand layouts and of the transposed problem's): recurrent
+    LSTM matmuls and their two backward shapes, the GMM layer, and the small
+    rest at the best measured rate. Each window is re-encoded from a
     zero LSTM state, so the first cell step of each LSTM has no recurrent
     matmul: 3 recurrent matmuls per window for N = 5, not 5. Three floors: the
     style encoder re-encoding all N frames per step (the count the project

@@ -153,20 +153,20 @@ def test_pipelined_lstms_equal_window_lstms(n):
   trees = [jax.tree_util.tree_map(lambda p: p + 0.1, kernels.lstm_param_tree(jax.random.PRNGKey(k), 6, hid))
            for k in (1, 2)]
 
-  def piped(trees, x, nt):
-    st, outs = kernels.pipeline_init(x[:, :n], *trees, products=nt), []
+  def piped(trees, x, products):
+    st, outs = kernels.pipeline_init(x[:, :n], *trees, products=products), []
     for s in range(6):
-      h, st = kernels.pipeline_step(x[:, s:s + n], st, *trees, products=nt)
+      h, st = kernels.pipeline_step(x[:, s:s + n], st, *trees, products=products)
       outs.append(h)
     return jnp.stack(outs)
 
   window = lambda trees, x: jnp.stack([kernels.interleaved_lstms(x[:, s:s + n], *trees, products="plain")
                                        for s in range(6)])
-  for nt in kernels.PRODUCTS:
-    assert _max_err(window(trees, x), piped(trees, x, nt)) < 1e-5
+  for products in kernels.PRODUCTS:
+    assert _max_err(window(trees, x), piped(trees, x, products)) < 1e-5
     loss = lambda f: (lambda t, x: jnp.sum(jnp.sin(f(t, x))))
     gw = jax.grad(loss(window), argnums=(0, 1))(trees, x)
-    gp = jax.grad(loss(lambda t, x: piped(t, x, nt)), argnums=(0, 1))(trees, x)
+    gp = jax.grad(loss(lambda t, x: piped(t, x, products)), argnums=(0, 1))(trees, x)
     assert _max_err(gw, gp) < 1e-5
 
 

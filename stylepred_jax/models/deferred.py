@@ -76,7 +76,8 @@ def scan(module: nn.Module, body: Callable, carry: Any, xs: Any,
   they are products over the scan: step t computes x_t @ stop_gradient(w) plus
   its probe, read from `PROBES` as one (T, rows, out) stack per name (`shapes`;
   made as zeros when the collection is mutable, for shapes), and the x_t,
-  stacked by the scan, go to `INPUTS`. Without deferral nothing else runs.
+  stacked by the scan, go to `INPUTS`; `fn(x, w)` forms each deferred step's
+  product (e.g. `kernels.matmul_t`). Without deferral nothing else runs.
   """
   if not active(module):
     return jax.lax.scan(lambda c, x: (body(c, x, matmul), None), carry, xs)[0]

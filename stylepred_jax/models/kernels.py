@@ -185,7 +185,7 @@ def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
     x: (B, N, I) window inputs, N >= 2 (static).
     lstm1, lstm2: parameter trees as `lstm_param_tree` makes them.
     products: how the recurrent products run, one of `PRODUCTS` (same values, other
-      operand layouts); default: `_rec_fn`'s rule.
+      operand layouts); default: `product_form`'s rule.
 
   Returns:
     (B, 2H): [h_1, h_2], the last outputs of the two LSTMs concatenated.

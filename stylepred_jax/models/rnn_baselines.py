@@ -29,7 +29,7 @@ DEFER_MIN_HIDDEN = 512
 
 def _matmul(module: nn.Module):
   """The recurrent products' form: with the deferral (from `DEFER_MIN_HIDDEN`) forward and
-  dx as transposed problems (`kernels.matmul_t`: 16-row products run 1.5-3x faster so),
+  dx as transposed problems (`kernels.matmul_t`: 16-row products run 1.3-3x faster so),
   below it the plain product, so the CPU-sized runs keep their bits (docs/performance.md)."""
   return kernels.matmul_t if module.defers_weight_grads else jnp.matmul
 
