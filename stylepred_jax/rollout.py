@@ -162,7 +162,7 @@ def deferral_probes(model: nn.Module, params, seed_frames: jnp.ndarray, horizon:
   """Zero probes for a training `rollout` of `model` whose weight gradients are deferred
   (`model.defers_weight_grads`): `{"step": ...}` for the products its `step` marks, stacked
   for `horizon` steps, and `{"init": ...}` for those its `init_carry` runs in its own scan
-  (`deferred.scanned`); None when it defers none."""
+  (`deferred.scan`); None when it defers none."""
   if not getattr(model, "defers_weight_grads", False):
     return None
   variables = {"params": params}

@@ -108,10 +108,15 @@ def _t_bwd(res, g):
 matmul_t.defvjp(lambda x, w: (matmul_t(x, w), (x, w)), _t_bwd)
 
 
+def _plain(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
+  """x @ w over the last two axes, as XLA is given it."""
+  return jnp.einsum("...bh,...hg->...bg", x, w)
+
+
 @jax.custom_vjp
 def matmul_dx_t(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
   """x @ w as the plain product; its backward's dx = g w^T as a transposed problem."""
-  return jnp.einsum("...bh,...hg->...bg", x, w)
+  return _plain(x, w)
 
 
 matmul_dx_t.defvjp(lambda x, w: (matmul_dx_t(x, w), (x, w)), _t_bwd)
@@ -174,7 +179,7 @@ def _rec_fn(hid: int, products: str | None, rows: int):
     return matmul_dx_t
   if products != "plain":
     raise ValueError(f"kernels: products={products!r}; expected one of {PRODUCTS} or None")
-  return lambda h, w: jnp.einsum("...bh,...hg->...bg", h, w)
+  return _plain
 
 
 def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,

@@ -27,7 +27,7 @@ _D = model_defaults()   # every default is the config's (configs/base.py)
 DEFER_MIN_HIDDEN = 512
 
 
-def _matmul(module: nn.Module):
+def _product_fn(module: nn.Module):
   """The recurrent products' form: with the deferral (from `DEFER_MIN_HIDDEN`) forward and
   dx as transposed problems (`kernels.matmul_t`: 16-row products run 1.3-3x faster so),
   below it the plain product, so the CPU-sized runs keep their bits (docs/performance.md)."""
@@ -36,7 +36,7 @@ def _matmul(module: nn.Module):
 
 def _step_dot(module: nn.Module):
   """The step's `dot(name, x, w)`: a `deferred.product` (x @ w unless deferred)."""
-  return lambda name, x, w: deferred.product(module, name, x, w, _matmul(module))
+  return lambda name, x, w: deferred.product(module, name, x, w, _product_fn(module))
 
 _glorot = nn.initializers.glorot_uniform()
 
@@ -93,7 +93,7 @@ class Seq2Seq(nn.Module):
     enc = jnp.swapaxes(seed[:, -self.num_cond:-1], 0, 1)
     t = enc.shape[0]
     h = deferred.scan(self, lambda h, x, dot: self._gru(x, h, dot), jnp.zeros((b, hid), seed.dtype),
-                      enc, {"gates": (t, b, 2 * hid), "candidate": (t, b, hid)}, _matmul(self))
+                      enc, {"gates": (t, b, 2 * hid), "candidate": (t, b, hid)}, _product_fn(self))
     return {"h": h, "x": seed[:, -1]}
 
   def step(self, carry, train: bool = False):
@@ -183,7 +183,7 @@ class TPRNN(nn.Module):
     # Steps t = 0 .. num_cond - 2 consume ground-truth velocities (no prediction).
     t = self.num_cond - 1
     s = deferred.scan(self, self._update, s, jnp.swapaxes(vel[:, :-1], 0, 1),
-                      {"lstm0": (t, b, 4 * h), "lstm1": (t, b, 4 * h)}, _matmul(self))
+                      {"lstm0": (t, b, 4 * h), "lstm1": (t, b, 4 * h)}, _product_fn(self))
     return dict(s, x=seed[:, -1], u=vel[:, -1])
 
   def step(self, carry, train: bool = False):
