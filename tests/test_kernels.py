@@ -52,14 +52,37 @@ def test_interleaved_lstms_equal_flax_rnn(n, products):
 
 
 def test_recurrent_product_forms_by_width_and_rows():
-  """Transposed problems only from the width on and for few rows; a bad form is named."""
+  """Other forms only from the width on: transposed problems for few rows, NT dots for
+  many; a bad form is named."""
   assert kernels.product_form(256, 32) == "plain"                  # the :cpu runs keep their bits
+  assert kernels.product_form(256, 256) == "plain"
   assert kernels.product_form(1024, 32) == "transposed"
   assert kernels.product_form(1024, 64) == "transposed_dx"
-  assert kernels.product_form(1024, 256) == "plain"
-  with pytest.raises(ValueError, match="products='nt'"):
+  assert kernels.product_form(1024, 256) == "nt"
+  assert kernels.product_form(4000, 32) == "transposed"            # the GMM layer's input
+  with pytest.raises(ValueError, match="products='tn'"):
     kernels.interleaved_lstms(jnp.zeros((2, 3, 6)), *[kernels.lstm_param_tree(
-        jax.random.PRNGKey(0), 6, 8)] * 2, products="nt")
+        jax.random.PRNGKey(0), 6, 8)] * 2, products="tn")
+
+
+@pytest.mark.parametrize("rows", [3, 70, 130])                     # transposed, transposed_dx, nt
+@pytest.mark.parametrize("sampling", ["mean", "component"])
+def test_gmm_latent_product_forms_equal_plain(monkeypatch, rows, sampling):
+  """`GMMLatent(fast_products=True)`, its product in `product_form`'s form (the width forced
+  to 0 so each row count picks its form) == the plain Dense: outputs, KL and gradients."""
+  monkeypatch.setattr(kernels, "NT_MIN_HIDDEN", 0)
+  assert kernels.product_form(40, rows) == ("transposed", "transposed_dx", "nt")[[3, 70, 130].index(rows)]
+  h = jax.random.normal(jax.random.PRNGKey(0), (rows, 40))
+  mods = [sp.GMMLatent(4, 6, 0.3, sampling, fast_products=f) for f in (False, True)]
+  params = mods[0].init({"params": jax.random.PRNGKey(1), "latent": jax.random.PRNGKey(2)}, h, True)
+
+  def loss(mod, p, h):
+    z, kl = mod.apply(p, h, True, rngs={"latent": jax.random.PRNGKey(3)})
+    return jnp.sum(jnp.sin(z)) + jnp.sum(kl), (z, kl)
+  (v0, o0), g0 = jax.value_and_grad(lambda p, h: loss(mods[0], p, h), (0, 1), has_aux=True)(params, h)
+  (v1, o1), g1 = jax.value_and_grad(lambda p, h: loss(mods[1], p, h), (0, 1), has_aux=True)(params, h)
+  assert _max_err((v0, o0), (v1, o1)) < 1e-5
+  assert _max_err(g0, g1) < 1e-5
 
 
 @pytest.mark.parametrize("dot_vjp,lanes", [(False, 0), (True, 0), (False, 4), (True, 16)])
@@ -181,14 +204,19 @@ def test_pipelined_rollout_equals_window_rollout(monkeypatch, num_cond):
   _assert_rollout_equals_window_rollout(fast, num_cond)
 
 
-@pytest.mark.parametrize("over", [{}, {"num_cond": 6}, {"encoder": "fc", "latent": "gaussian"}])
+@pytest.mark.parametrize("over", [{}, {"num_cond": 6}, {"encoder": "fc", "latent": "gaussian"},
+                                  {"forms": True}])
 def test_deferred_weight_grads_equal_autodiff(monkeypatch, over):
   """The GMM layer's dW and the LSTMs' gate dW, dW_in, db as one product over the unroll
   (`models/deferred.py`) == autodiff's per-step sum: the paper loss's value, its terms and
-  every gradient, teacher forcing on a random mask; width 32 forced onto the pipeline. The
-  jitted train step on it traces once."""
+  every gradient, teacher forcing on a random mask; width 32 forced onto the pipeline (and
+  with `forms`, every product into its `product_form`). The jitted train step on it traces
+  once."""
   from stylepred_jax import train_step as ts
   monkeypatch.setattr(kernels, "PIPELINE_MIN_HIDDEN", 0)
+  over = dict(over)
+  if over.pop("forms", False):
+    monkeypatch.setattr(kernels, "NT_MIN_HIDDEN", 0)
   fast, _ = _models(**over)
   n = fast.num_cond
   cfg = get_base_config()

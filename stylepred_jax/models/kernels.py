@@ -10,7 +10,8 @@ as plain `jax.numpy` arranged for XLA:CPU, on parameter trees that are
   LSTMs advance in lock-step: at step t both read one frame, so their
   recurrent matmuls are one batched `dot_general` over a stacked weight.
   From width `NT_MIN_HIDDEN` on, those products of few rows and their
-  backward's dh run as transposed problems (`_t_dot`, `_rec_fn`).
+  backward's dh run as transposed problems (`_t_dot`), those of many rows as
+  NT dots on a transposed weight copy (`product_form`, `product_fn`).
   Equal to `flax.linen.RNN(OptimizedLSTMCell)` run on frames 1, 3, 5, ... and
   2, 4, ... (tests/test_kernels.py).
 * `pipeline_init` / `pipeline_step`: the same encoder inside a rollout, where
@@ -122,21 +123,39 @@ def matmul_dx_t(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
 matmul_dx_t.defvjp(lambda x, w: (matmul_dx_t(x, w), (x, w)), _t_bwd)
 
 
+@jax.custom_vjp
+def matmul_nt(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
+  """x @ w for many rows of x: an NT dot x (wᵀ)ᵀ on a transposed copy of w, which XLA:CPU
+  runs 5-15 % faster than x w from 128 rows (docs/performance.md, tenth round); backward
+  dx = g wᵀ, dw = xᵀ g. The copy is made once per weight, as for `matmul_t`."""
+  return jnp.einsum("...bk,...gk->...bg", x, _transposed(w))
+
+
+def _nt_bwd(res, g):
+  x, w = res
+  return jnp.einsum("...bg,...hg->...bh", g, w), jnp.einsum("...bh,...bg->...hg", x, g)
+
+
+matmul_nt.defvjp(lambda x, w: (matmul_nt(x, w), (x, w)), _nt_bwd)
+
+
 def _transposed(w: jnp.ndarray) -> jnp.ndarray:
   """w with its last two axes swapped, materialised (the barrier keeps XLA from folding
   the transpose back into the dot)."""
   return jax.lax.optimization_barrier(jnp.swapaxes(jax.lax.stop_gradient(w), -1, -2))
 
 
-# From this hidden size on the recurrent products of few rows run as transposed problems
-# (`_t_dot`): below NT_MAX_ROWS rows forward and backward (`matmul_t`, on a transposed
-# copy of the weight made once a step), below DX_T_MAX_ROWS the backward's dh only
-# (`matmul_dx_t`: a forward of 64 rows is about as fast plain, without the copy). Below
-# the width the products stay plain, so the `:cpu` runs keep their bits (docs/performance.md).
+# From this contraction width on (the recurrent products' hidden size, the GMM layer's
+# input) products run in the form their row count is fastest in on XLA:CPU: below
+# NT_MAX_ROWS rows as transposed problems forward and backward (`matmul_t`, on a transposed
+# copy of the weight made once a step), below DX_T_MAX_ROWS with the backward's dx only
+# transposed (`matmul_dx_t`: a forward of 64 rows is about as fast plain, without the copy),
+# and from DX_T_MAX_ROWS on as NT dots (`matmul_nt`). Below the width the products stay
+# plain, so the `:cpu` runs keep their bits (docs/performance.md).
 NT_MIN_HIDDEN = 512
 NT_MAX_ROWS = 64
 DX_T_MAX_ROWS = 128
-PRODUCTS = ("plain", "transposed", "transposed_dx")
+PRODUCTS = ("plain", "transposed", "transposed_dx", "nt")
 
 
 def _lstm_plan(n: int) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -162,24 +181,27 @@ def _cell(z: jnp.ndarray, c: jnp.ndarray):
   return c, o * jnp.tanh(c)
 
 
-def product_form(hid: int, rows: int) -> str:
-  """The `PRODUCTS` entry the recurrent products of width `hid` and `rows` rows use by default."""
-  if hid < NT_MIN_HIDDEN or rows >= DX_T_MAX_ROWS:
+def product_form(width: int, rows: int) -> str:
+  """The `PRODUCTS` entry a product of contraction `width` and `rows` rows uses by default."""
+  if width < NT_MIN_HIDDEN:
     return "plain"
+  if rows >= DX_T_MAX_ROWS:
+    return "nt"
   return "transposed" if rows < NT_MAX_ROWS else "transposed_dx"
 
 
+def product_fn(form: str):
+  """The product x @ w (over the last two axes) in the form `form`, one of `PRODUCTS`;
+  every form has the same values and gradients up to float rounding."""
+  fns = {"plain": _plain, "transposed": matmul_t, "transposed_dx": matmul_dx_t, "nt": matmul_nt}
+  if form not in fns:
+    raise ValueError(f"kernels: products={form!r}; expected one of {PRODUCTS} or None")
+  return fns[form]
+
+
 def _rec_fn(hid: int, products: str | None, rows: int):
-  """The recurrent product h @ w for `rows` rows in one of `PRODUCTS` (same values);
-  default: `product_form`."""
-  products = product_form(hid, rows) if products is None else products
-  if products == "transposed":
-    return matmul_t
-  if products == "transposed_dx":
-    return matmul_dx_t
-  if products != "plain":
-    raise ValueError(f"kernels: products={products!r}; expected one of {PRODUCTS} or None")
-  return _plain
+  """The recurrent product h @ w for `rows` rows in one of `PRODUCTS`; default: `product_form`."""
+  return product_fn(product_form(hid, rows) if products is None else products)
 
 
 def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
@@ -225,6 +247,14 @@ def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
 PIPELINE_MIN_HIDDEN = 512
 
 
+def _input_proj(x: jnp.ndarray, wi: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+  """x W_in + b for the LSTMs' few (I = 6) inputs, as broadcast multiply-adds that XLA fuses
+  into the cell's element-wise work instead of a (rows, 4H) product written and read back;
+  the backward as products (`_project_dot_vjp`). 2-3 % off the paper-size rollout and train
+  step (docs/performance.md, tenth round)."""
+  return _project_dot_vjp(x, wi, b)
+
+
 def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
                   products: str | None = None) -> tuple:
   """The in-flight LSTM states `pipeline_step` expects before the first window `x` (B, N, I).
@@ -245,9 +275,9 @@ def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
     hs, cs = [], []
     for j in range(steps - 2):
       v = steps - 3 - j
-      c, h = _first(x[:, v + o] @ wi + b, hid)
+      c, h = _first(_input_proj(x[:, v + o], wi, b), hid)
       for i in range(1, j + 2):
-        c, h = _cell(x[:, v + o + 2 * i] @ wi + b + rec(h, wh), c)
+        c, h = _cell(_input_proj(x[:, v + o + 2 * i], wi, b) + rec(h, wh), c)
       hs.append(h)
       cs.append(c)
     out.append((tuple(hs), tuple(cs)))
@@ -281,18 +311,18 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
     wi, wh, b = _fused(tree)
     hid = wh.shape[0]
     if steps == 1:
-      outs.append(_first(x[:, o] @ wi + b, hid)[1])
+      outs.append(_first(_input_proj(x[:, o], wi, b), hid)[1])
       new.append(None)
       continue
     bsz = x.shape[0]
-    c0, h0 = _first(x[:, steps - 2 + o] @ wi + b, hid)                          # step 0, window s+L-2
+    c0, h0 = _first(_input_proj(x[:, steps - 2 + o], wi, b), hid)               # step 0, window s+L-2
     hp, cp = (h0, *st[0]) if st else (h0,), (c0, *st[1]) if st else (c0,)
     rows = (steps - 1) * bsz
     h = jnp.concatenate(hp) if len(hp) > 1 else h0                             # row t B + b: step t + 1
     xin = jnp.swapaxes(x[:, steps + o:2 * steps - 1 + o], 0, 1).reshape(rows, -1)   # its frames
     rec = _rec_fn(hid, products, rows)
     z = product(k, (h, xin, jnp.ones((rows, 1), h.dtype)), (wh, wi, b[None]),   # (rows, 4H)
-                lambda xs, ws: (xs[1] @ ws[1] + ws[2]) + rec(xs[0], ws[0]))
+                lambda xs, ws: _input_proj(xs[1], ws[1], ws[2]) + rec(xs[0], ws[0]))
     cs, hs = zip(*[_cell(z[t * bsz:(t + 1) * bsz], cp[t]) for t in range(steps - 1)])
     outs.append(hs[-1])
     new.append((hs[:-1], cs[:-1]) if steps > 2 else None)

@@ -130,19 +130,23 @@ class GMMLatent(nn.Module):
   `sampling="component"`: k ~ Cat(w) by straight-through Gumbel-softmax,
   F_s = mu_k + sigma * eps. Deterministic (eval): F_s = sum_i w_i mu_i.
   KL (eq. 10): || sum_i w_i mu_i ||^2.
-  Its layer's product is a `deferred.product` (one dW over a training rollout).
+  Its layer's product is a `deferred.product` (one dW over a training rollout);
+  with `fast_products` it runs in `kernels.product_form`'s form for its shape.
   """
   num_components: int = _D.num_components
   latent_dim: int = _D.latent_dim
   sigma: float = _D.sigma
   sampling: str = _D.sampling
   temperature: float = 1.0      # on the mixture weights when sampling a component
+  fast_products: bool = False   # rounding differs: on with the model's pipeline switch
 
   @nn.compact
   def __call__(self, h, train: bool):
     m, l = self.num_components, self.latent_dim
-    dot = lambda x, k, dims, **kw: deferred.product(
-        self, "gmm_product", x, k, lambda a, b: jax.lax.dot_general(a, b, dims, **kw))
+    fn = lambda dims, kw: (lambda a, b: jax.lax.dot_general(a, b, dims, **kw))
+    if self.fast_products and h.ndim == 2:
+      fn = lambda dims, kw: kern.product_fn(kern.product_form(h.shape[1], h.shape[0]))
+    dot = lambda x, k, dims, **kw: deferred.product(self, "gmm_product", x, k, fn(dims, kw))
     p = nn.Dense(m * l + m, name="gmm_params", dot_general=dot)(h)
     mu = p[..., :m * l].reshape(*h.shape[:-1], m, l)
     logits = p[..., m * l:]
@@ -265,7 +269,8 @@ class StylePred(nn.Module):
         self.style = FCEncoder(self.layout, tuple(self.fc_hidden))
       if self.latent == "gmm":
         self.latent_head = GMMLatent(self.num_components, self.latent_dim, self.sigma,
-                                     self.sampling, self.sample_temperature, name="latent")
+                                     self.sampling, self.sample_temperature,
+                                     fast_products=self.pipelines_lstm, name="latent")
       else:
         self.latent_head = GaussianLatent(self.latent_dim, name="latent")
       self.recon_decoder = MLP((*self.recon_hidden, d))
@@ -317,8 +322,9 @@ class StylePred(nn.Module):
     """Whether `step` runs the temporal encoder through `kernels.pipeline_step`.
 
     The one switch of the paths that change float rounding (the pipeline, the deferred
-    weight gradients, the one-frame seed encoding, the unrolled training scan, the style
-    encoder's token-projection gradient as products and its attention in lane layout): off below
+    weight gradients, the GMM layer's product forms, the one-frame seed encoding, the
+    unrolled training scan, the style encoder's token-projection gradient as products and
+    its attention in lane layout): off below
     `kernels.PIPELINE_MIN_HIDDEN`, so the `:cpu` runs stay bit-identical to the code that
     made them."""
     return self.kernels == "fast" and self.lstm_hidden >= kern.PIPELINE_MIN_HIDDEN
