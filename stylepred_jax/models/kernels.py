@@ -126,7 +126,7 @@ matmul_dx_t.defvjp(lambda x, w: (matmul_dx_t(x, w), (x, w)), _t_bwd)
 @jax.custom_vjp
 def matmul_nt(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
   """x @ w for many rows of x: an NT dot x (wᵀ)ᵀ on a transposed copy of w, which XLA:CPU
-  runs 5-15 % faster than x w from 128 rows (docs/performance.md, tenth round); backward
+  runs 4-17 % faster than x w from 128 rows (docs/performance.md, tenth round); backward
   dx = g wᵀ, dw = xᵀ g. The copy is made once per weight, as for `matmul_t`."""
   return jnp.einsum("...bk,...gk->...bg", x, _transposed(w))
 
