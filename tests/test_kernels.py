@@ -65,13 +65,13 @@ def test_recurrent_product_forms_by_width_and_rows():
         jax.random.PRNGKey(0), 6, 8)] * 2, products="tn")
 
 
-@pytest.mark.parametrize("rows", [3, 70, 130])                     # transposed, transposed_dx, nt
+@pytest.mark.parametrize("rows,form", [(3, "transposed"), (70, "transposed_dx"), (130, "nt")])
 @pytest.mark.parametrize("sampling", ["mean", "component"])
-def test_gmm_latent_product_forms_equal_plain(monkeypatch, rows, sampling):
+def test_gmm_latent_product_forms_equal_plain(monkeypatch, rows, form, sampling):
   """`GMMLatent(fast_products=True)`, its product in `product_form`'s form (the width forced
   to 0 so each row count picks its form) == the plain Dense: outputs, KL and gradients."""
   monkeypatch.setattr(kernels, "NT_MIN_HIDDEN", 0)
-  assert kernels.product_form(40, rows) == ("transposed", "transposed_dx", "nt")[[3, 70, 130].index(rows)]
+  assert kernels.product_form(40, rows) == form
   h = jax.random.normal(jax.random.PRNGKey(0), (rows, 40))
   mods = [sp.GMMLatent(4, 6, 0.3, sampling, fast_products=f) for f in (False, True)]
   params = mods[0].init({"params": jax.random.PRNGKey(1), "latent": jax.random.PRNGKey(2)}, h, True)

@@ -143,10 +143,10 @@ class GMMLatent(nn.Module):
   @nn.compact
   def __call__(self, h, train: bool):
     m, l = self.num_components, self.latent_dim
-    fn = lambda dims, kw: (lambda a, b: jax.lax.dot_general(a, b, dims, **kw))
-    if self.fast_products and h.ndim == 2:
-      fn = lambda dims, kw: kern.product_fn(kern.product_form(h.shape[1], h.shape[0]))
-    dot = lambda x, k, dims, **kw: deferred.product(self, "gmm_product", x, k, fn(dims, kw))
+    fast = (kern.product_fn(kern.product_form(h.shape[1], h.shape[0]))
+            if self.fast_products and h.ndim == 2 else None)     # (rows, in) @ (in, out)
+    dot = lambda x, k, dims, **kw: deferred.product(
+        self, "gmm_product", x, k, fast or (lambda a, b: jax.lax.dot_general(a, b, dims, **kw)))
     p = nn.Dense(m * l + m, name="gmm_params", dot_general=dot)(h)
     mu = p[..., :m * l].reshape(*h.shape[:-1], m, l)
     logits = p[..., m * l:]
