@@ -100,10 +100,15 @@ def matmul_t(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
   return _t_dot(x, _transposed(w))
 
 
+def _weight_grad(x: jnp.ndarray, g: jnp.ndarray) -> jnp.ndarray:
+  """dw = x^T g of a product x @ w, the same in every form's backward."""
+  return jnp.einsum("...bh,...bg->...hg", x, g)
+
+
 def _t_bwd(res, g):
   """The backward of `matmul_t` and `matmul_dx_t`: dx = g w^T transposed, dw = x^T g."""
   x, w = res
-  return _t_dot(g, w), jnp.einsum("...bh,...bg->...hg", x, g)
+  return _t_dot(g, w), _weight_grad(x, g)
 
 
 matmul_t.defvjp(lambda x, w: (matmul_t(x, w), (x, w)), _t_bwd)
@@ -133,7 +138,7 @@ def matmul_nt(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
 
 def _nt_bwd(res, g):
   x, w = res
-  return jnp.einsum("...bg,...hg->...bh", g, w), jnp.einsum("...bh,...bg->...hg", x, g)
+  return jnp.einsum("...bg,...hg->...bh", g, w), _weight_grad(x, g)
 
 
 matmul_nt.defvjp(lambda x, w: (matmul_nt(x, w), (x, w)), _nt_bwd)
