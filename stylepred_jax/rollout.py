@@ -46,6 +46,8 @@ class StatefulModel(Protocol):
 
   `step` returns (pred (B, D), carry, aux): aux holds `last` (B, D), the frame
   the prediction is residual to, and for the paper's loss `recon` and `kl`.
+  Optional: `peels_last_step` and `step(carry, train, last=True)`, a final step that
+  skips work for later steps (its carry is not used again; `_scan_steps`).
   """
   num_cond: int
   stateful: bool
@@ -70,8 +72,10 @@ def _model_fns(model: nn.Module, variables, seed_frames, train: bool, init_probe
   come back as aux["deferred"]; with `init_probes`, those of init_carry's own scan."""
   stateful = getattr(model, "stateful", False)
 
-  def step(carry, r, probe=None):
+  def step(carry, r, probe=None, last=False):
     rngs = {"latent": r} if train else None
+    if last:                          # a `peels_last_step` model's final step (`_scan_steps`)
+      return model.apply(variables, carry, train=train, rngs=rngs, method="step", last=True)
     if probe is not None:
       (pred, carry, aux), st = model.apply(dict(variables, **{deferred.PROBES: probe}), carry,
                                            train=train, rngs=rngs, method="step",
@@ -151,11 +155,25 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
       frame = jnp.where(x["mask"][:, None], x["teacher"], frame)
     return feed(carry, frame), (pred, aux)
 
-  _, (preds, aux) = jax.lax.scan(body, carry, xs, unroll=unroll)
+  preds, aux = _scan_steps(model, body, step, carry, xs, unroll)
   inputs = {k: v for k, v in (("step", aux.pop("deferred", None)), ("init", init_inputs)) if v}
   swap = lambda a: jnp.swapaxes(a, 0, 1) if a.ndim >= 2 else a
   aux = dict(jax.tree_util.tree_map(swap, aux), **({"deferred": inputs} if inputs else {}))
   return jnp.swapaxes(preds, 0, 1), aux
+
+
+def _scan_steps(model, body, step, carry, xs, unroll):
+  """`lax.scan(body)` over the steps, stacked (pred, aux). For a model whose last step can
+  skip work (`peels_last_step`: the LSTM pipeline's later windows; no feed after it) that
+  step runs after the scan as `step(..., last=True)`, except when the deferred products
+  need every step's inputs alike (`probe`)."""
+  if not getattr(model, "peels_last_step", False) or "probe" in xs:
+    return jax.lax.scan(body, carry, xs, unroll=unroll)[1]
+  head, tail = (jax.tree_util.tree_map(f, xs) for f in (lambda a: a[:-1], lambda a: a[-1]))
+  carry, (preds, aux) = jax.lax.scan(body, carry, head, unroll=unroll)
+  pred, _, last = step(carry, tail["rng"], last=True)
+  cat = lambda a, b: jnp.concatenate([a, b[None].astype(a.dtype)])
+  return cat(preds, pred), jax.tree_util.tree_map(cat, aux, last)
 
 
 def deferral_probes(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int) -> dict | None:

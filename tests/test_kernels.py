@@ -144,6 +144,8 @@ def _assert_rollout_equals_window_rollout(fast, num_cond: int):
     return preds, aux["recon"], aux["kl"], aux["last"]
   for train in (False, True):
     assert _max_err(run(fast, params, train), run(window, params, train)) < 1e-5
+  one = lambda m: rollout(m, params, seed, 1)[0]           # a one-step rollout: the last step only
+  assert one(fast).shape == (3, 1, LAYOUT.dim) and _max_err(one(fast), one(window)) < 1e-5
   g = lambda m: jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0])))(params)
   assert _max_err(g(fast), g(window)) < 1e-5
 
@@ -170,7 +172,8 @@ def test_predict_fn_traces_once():
 @pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 7])
 def test_pipelined_lstms_equal_window_lstms(n):
   """`pipeline_step` over a rollout's sliding windows == `interleaved_lstms` on each window,
-  from the state `pipeline_init` makes; values and gradients (each of `kernels.PRODUCTS`)."""
+  from the state `pipeline_init` makes, the last window with `last=True` (only its own
+  steps); values and gradients (each of `kernels.PRODUCTS`)."""
   hid = 24
   x = jax.random.normal(jax.random.PRNGKey(0), (3, n + 5, 6))
   trees = [jax.tree_util.tree_map(lambda p: p + 0.1, kernels.lstm_param_tree(jax.random.PRNGKey(k), 6, hid))
@@ -178,9 +181,10 @@ def test_pipelined_lstms_equal_window_lstms(n):
 
   def piped(trees, x, products):
     st, outs = kernels.pipeline_init(x[:, :n], *trees, products=products), []
-    for s in range(6):
-      h, st = kernels.pipeline_step(x[:, s:s + n], st, *trees, products=products)
+    for s in range(6):                                   # the last window as a rollout ends it
+      h, st = kernels.pipeline_step(x[:, s:s + n], st, *trees, products=products, last=s == 5)
       outs.append(h)
+    assert st is None
     return jnp.stack(outs)
 
   window = lambda trees, x: jnp.stack([kernels.interleaved_lstms(x[:, s:s + n], *trees, products="plain")
@@ -199,6 +203,7 @@ def test_pipelined_rollout_equals_window_rollout(monkeypatch, num_cond):
   predictions and gradients, teacher forcing included; width 32 forced onto the pipeline."""
   monkeypatch.setattr(kernels, "PIPELINE_MIN_HIDDEN", 0)
   fast, _ = _models(num_cond=num_cond)
+  assert fast.peels_last_step                          # the rollouts below end with step(last=True)
   assert "lstm" in fast.apply(fast.init(jax.random.PRNGKey(3), jnp.zeros((1, num_cond, LAYOUT.dim))),
                               jnp.zeros((2, num_cond, LAYOUT.dim)), method="init_carry")
   _assert_rollout_equals_window_rollout(fast, num_cond)
@@ -231,7 +236,9 @@ def test_deferred_weight_grads_equal_autodiff(monkeypatch, over):
   assert set(probes) == {"step"} and {k for tree in probes["step"].values() for k in tree} == sites
   assert ts.deferral_probes(fast.clone(stateful=False), params, frames[:, :n], 6) is None
   loss_fn = ts.make_loss_fn(fast, cfg.train)
-  (v0, t0), g0 = jax.value_and_grad(loss_fn, has_aux=True)(params, *args)
+  with monkeypatch.context() as m:        # the reference runs every step in the scan, as the
+    m.setattr(sp.StylePred, "peels_last_step", False)     # deferred rollout does (`rollout`)
+    (v0, t0), g0 = jax.value_and_grad(loss_fn, has_aux=True)(params, *args)
   (v1, t1), g1 = ts.value_and_grad(fast, loss_fn, params, *args)
   assert _max_err((v0, t0), (v1, t1)) < 1e-6
   assert jax.tree_util.tree_structure(g0) == jax.tree_util.tree_structure(g1)
@@ -268,7 +275,8 @@ def test_unrolled_training_scan_equals_the_scan_loop(monkeypatch):
 
   def run():                                  # a new loss_fn: jax caches traces per function
     loss_fn = ts.make_loss_fn(fast, get_base_config().train)
-    jaxpr = jax.make_jaxpr(loss_fn)(params, *args).jaxpr
+    probes = ts.deferral_probes(fast, params, frames[:, :n], 6)     # as `ts.value_and_grad` runs it
+    jaxpr = jax.make_jaxpr(lambda p, q: loss_fn(p, *args, probes=q))(params, probes).jaxpr
     loops = [e.params["unroll"] for e in jaxpr.eqns if e.primitive.name == "scan"]
     return loops, ts.value_and_grad(fast, loss_fn, params, *args)
   loops_unrolled, (v1, g1) = run()

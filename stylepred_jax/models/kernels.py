@@ -290,7 +290,8 @@ def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
 
 
 def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
-                  products: str | None = None, product=None) -> tuple[jnp.ndarray, tuple]:
+                  products: str | None = None, product=None,
+                  last: bool = False) -> tuple[jnp.ndarray, tuple]:
   """`interleaved_lstms(x)` for a rollout's window, one recurrent product per LSTM.
 
   In a rollout window s + 1 is window s slid by one frame, and each window's
@@ -306,6 +307,11 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
   (k = 0, 1) of the carried steps, the affine map [h, x_t, 1] [W_rec; W_in; b] given
   as the parts x = (h, x_t, ones), w = (W_rec, W_in, b), e.g. through `deferred.product`.
 
+  `last`: window `x` is the rollout's last, so only step L - 1 runs (B rows per LSTM
+  instead of (L - 1) B; the later windows' steps would be thrown away), its products
+  plain by default (this step runs once, after the scan, where a transposed weight
+  copy would be made again), and the state returned is None.
+
   Returns:
     (B, 2H) [h_1, h_2] of window `x`, equal to `interleaved_lstms(x)` up to
     float rounding, and the state for the next window.
@@ -320,18 +326,22 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
       new.append(None)
       continue
     bsz = x.shape[0]
-    c0, h0 = _first(_input_proj(x[:, steps - 2 + o], wi, b), hid)               # step 0, window s+L-2
-    hp, cp = (h0, *st[0]) if st else (h0,), (c0, *st[1]) if st else (c0,)
-    rows = (steps - 1) * bsz
-    h = jnp.concatenate(hp) if len(hp) > 1 else h0                             # row t B + b: step t + 1
-    xin = jnp.swapaxes(x[:, steps + o:2 * steps - 1 + o], 0, 1).reshape(rows, -1)   # its frames
-    rec = _rec_fn(hid, products, rows)
+    if st and last:                                                            # window s's step L - 1 only
+      hp, cp, first = st[0][-1:], st[1][-1:], 2 * steps - 2 + o
+    else:
+      c0, h0 = _first(_input_proj(x[:, steps - 2 + o], wi, b), hid)             # step 0, window s+L-2
+      hp, cp = (h0, *st[0]) if st else (h0,), (c0, *st[1]) if st else (c0,)
+      first = steps + o
+    rows = len(hp) * bsz
+    h = jnp.concatenate(hp) if len(hp) > 1 else hp[0]                          # row t B + b: step t + 1
+    xin = jnp.swapaxes(x[:, first:2 * steps - 1 + o], 0, 1).reshape(rows, -1)  # its frames
+    rec = _rec_fn(hid, products or ("plain" if last else None), rows)   # last: no weight copy
     z = product(k, (h, xin, jnp.ones((rows, 1), h.dtype)), (wh, wi, b[None]),   # (rows, 4H)
                 lambda xs, ws: _input_proj(xs[1], ws[1], ws[2]) + rec(xs[0], ws[0]))
-    cs, hs = zip(*[_cell(z[t * bsz:(t + 1) * bsz], cp[t]) for t in range(steps - 1)])
+    cs, hs = zip(*[_cell(z[t * bsz:(t + 1) * bsz], cp[t]) for t in range(len(hp))])
     outs.append(hs[-1])
     new.append((hs[:-1], cs[:-1]) if steps > 2 else None)
-  return jnp.concatenate(outs, -1), tuple(new)
+  return jnp.concatenate(outs, -1), (None if last else tuple(new))
 
 
 def attention_param_tree(key: jax.Array, num_heads: int, qkv_dim: int, out_dim: int,

@@ -131,7 +131,8 @@ class GMMLatent(nn.Module):
   F_s = mu_k + sigma * eps. Deterministic (eval): F_s = sum_i w_i mu_i.
   KL (eq. 10): || sum_i w_i mu_i ||^2.
   Its layer's product is a `deferred.product` (one dW over a training rollout);
-  with `fast_products` it runs in `kernels.product_form`'s form for its shape.
+  with `fast_products` it runs in `kernels.product_form`'s form for its shape, except
+  `once` (a rollout's last step, after its scan): plain, no transposed weight copy.
   """
   num_components: int = _D.num_components
   latent_dim: int = _D.latent_dim
@@ -141,10 +142,10 @@ class GMMLatent(nn.Module):
   fast_products: bool = False   # rounding differs: on with the model's pipeline switch
 
   @nn.compact
-  def __call__(self, h, train: bool):
+  def __call__(self, h, train: bool, once: bool = False):
     m, l = self.num_components, self.latent_dim
     fast = (kern.product_fn(kern.product_form(h.shape[1], h.shape[0]))
-            if self.fast_products and h.ndim == 2 else None)     # (rows, in) @ (in, out)
+            if self.fast_products and h.ndim == 2 and not once else None)   # (rows, in) @ (in, out)
     dot = lambda x, k, dims, **kw: deferred.product(
         self, "gmm_product", x, k, fast or (lambda a, b: jax.lax.dot_general(a, b, dims, **kw)))
     p = nn.Dense(m * l + m, name="gmm_params", dot_general=dot)(h)
@@ -171,7 +172,8 @@ class GaussianLatent(nn.Module):
   latent_dim: int = _D.latent_dim
 
   @nn.compact
-  def __call__(self, h, train: bool):
+  def __call__(self, h, train: bool, once: bool = False):
+    del once                      # GMMLatent's product-form hint; this Dense is small
     p = nn.Dense(2 * self.latent_dim, name="gauss_params")(h)
     mu, logvar = p[..., :self.latent_dim], jnp.clip(p[..., self.latent_dim:], -10.0, 10.0)
     kl = 0.5 * jnp.sum(jnp.exp(logvar) + mu**2 - 1.0 - logvar, axis=-1)
@@ -194,6 +196,7 @@ class TemporalEncoder(nn.Module):
   next windows so each step makes one recurrent product per LSTM;
   `"init"` returns that state, `"step"` returns (F_t, state); the step's
   gate pre-activations of the carried LSTM steps are `deferred.product`s.
+  `"last"`: a rollout's last window, (F_t, None) without the later windows' steps.
   """
   layout: FrameLayout
   hidden: int = _D.lstm_hidden
@@ -211,9 +214,9 @@ class TemporalEncoder(nn.Module):
           key, x.shape[-1], self.hidden)) for k in range(2)]
       if pipeline == "init":
         return kern.pipeline_init(x, *trees)
-      if pipeline == "step":
+      if pipeline in ("step", "last"):
         product = lambda k, x, w, fn: deferred.product(self, f"lstm{k + 1}_gates", x, w, fn)
-        h, state = kern.pipeline_step(x, state, *trees, product=product)
+        h, state = kern.pipeline_step(x, state, *trees, product=product, last=pipeline == "last")
         return out(h), state
       h = kern.interleaved_lstms(x, *trees)
     else:
@@ -291,11 +294,11 @@ class StylePred(nn.Module):
       raise ValueError("style_feature: this model has no style encoder (w/o SE)")
     return self.latent_head(self._spatial(frames), False)[0]
 
-  def _predict(self, frames, spatial, train: bool, f_t=None) -> dict:
+  def _predict(self, frames, spatial, train: bool, f_t=None, once: bool = False) -> dict:
     f_t = self.temporal(frames) if f_t is None else f_t
     out = {}
     if self.style_encoder:
-      f_s, kl = self.latent_head(spatial, train)
+      f_s, kl = self.latent_head(spatial, train, once)
       dec_in = jnp.concatenate([f_s, f_t], -1)
       out["recon"] = self.recon_decoder(f_s)
       out["kl"] = kl
@@ -369,7 +372,15 @@ class StylePred(nn.Module):
       carry["lstm"] = self.temporal(window, pipeline="init")
     return carry
 
-  def step(self, carry, train: bool = False):
+  @property
+  def peels_last_step(self) -> bool:
+    """Whether `step(last=True)` does less work than `step` (the pipeline's last window,
+    `kernels.pipeline_step`), so that a rollout runs its last step outside the scan."""
+    return self.stateful and self.pipelines_lstm
+
+  def step(self, carry, train: bool = False, last: bool = False):
+    """(pred, carry, aux) of the window in `carry`; `last` (the rollout's final step): the
+    carry returned is not valid for another step."""
     w = carry["window"]
     if self._caches_style:
       spatial = carry["style"].reshape(w.shape[0], -1)
@@ -377,9 +388,9 @@ class StylePred(nn.Module):
       spatial = self._spatial(w) if self.style_encoder else None
     f_t = None
     if self.pipelines_lstm:
-      f_t, lstm = self.temporal(w, carry["lstm"], pipeline="step")
+      f_t, lstm = self.temporal(w, carry["lstm"], pipeline="last" if last else "step")
       carry = dict(carry, lstm=lstm)
-    out = self._predict(w, spatial, train, f_t)
+    out = self._predict(w, spatial, train, f_t, once=last)
     return out["pred"], carry, dict(out, last=w[:, -1])
 
   def feed(self, carry, frame):
