@@ -263,7 +263,7 @@ def bench_rnn(name: str, hidden: int, batch: int, num_cond: int, unroll: int, st
           f"paired rounds; per round: {' '.join(f'{f[0]:.2f}' for f in fac)})")
 
 
-def bench_loop(lstm_hidden: int | None, steps: int, rounds: int = 3) -> str:
+def bench_loop(lstm_hidden: int | None, steps: int, rounds: int = 5) -> str:
   """`loop: A steps/s vs bare step B steps/s (P% of the bare step)` for the synthetic main job.
 
   The loop is `experiment.train` with logging and checkpointing at the config's

@@ -235,16 +235,17 @@ class FiniteWatch:
   @staticmethod
   @jax.jit
   def _update(first_bad, bad_loss, bad_gnorm, num_skipped, done, loss, gnorm, skipped):
+    loss, gnorm = loss.astype(jnp.float32), gnorm.astype(jnp.float32)
     new = (first_bad == 0) & ~(jnp.isfinite(loss) & jnp.isfinite(gnorm))
-    return (jnp.where(new, done, first_bad), jnp.where(new, loss, bad_loss),
-            jnp.where(new, gnorm, bad_gnorm), num_skipped + skipped)
+    return (jnp.where(new, jnp.asarray(done, jnp.int32), first_bad), jnp.where(new, loss, bad_loss),
+            jnp.where(new, gnorm, bad_gnorm), num_skipped + jnp.asarray(skipped, jnp.int32))
 
   def update(self, done: int, m: dict) -> None:
-    skipped = m["skipped"] if "skipped" in m else jnp.zeros((), jnp.int32)
+    # One jitted call and no eager ops: Python scalars and the step's outputs go in as
+    # they are (docs/performance.md, eleventh round).
     self.first_bad, self.bad_loss, self.bad_gnorm, self.num_skipped = self._update(
-        self.first_bad, self.bad_loss, self.bad_gnorm, self.num_skipped,
-        jnp.asarray(done, jnp.int32), m["loss"].astype(jnp.float32),
-        m["grad_norm"].astype(jnp.float32), jnp.asarray(skipped, jnp.int32))
+        self.first_bad, self.bad_loss, self.bad_gnorm, self.num_skipped, done,
+        m["loss"], m["grad_norm"], m.get("skipped", 0))
 
   def skipped(self) -> int:
     return int(self.num_skipped)

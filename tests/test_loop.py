@@ -81,8 +81,10 @@ def test_best_val_keeps_the_lowest_finite_error():
 
 def test_finite_watch_names_the_first_bad_step_and_counts_skips():
   w = loop.FiniteWatch(skip=False)
+  traces = loop.FiniteWatch._update._cache_size()
   for step, loss in ((1, 1.0), (2, float("inf")), (3, float("nan"))):
     w.update(step, {"loss": jnp.asarray(loss), "grad_norm": jnp.asarray(1.0)})
+  assert loop.FiniteWatch._update._cache_size() - traces <= 1     # the step number: no retrace
   with pytest.raises(NonFiniteError, match="at step 2"):
     w.check(_Ckpt())
   s = loop.FiniteWatch(skip=True)
