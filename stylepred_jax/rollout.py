@@ -167,7 +167,7 @@ def _scan_steps(model, body, step, carry, xs, unroll):
   skip work (`peels_last_step`: the LSTM pipeline's later windows; no feed after it) that
   step runs after the scan as `step(..., last=True)`, except when the deferred products
   need every step's inputs alike (`probe`)."""
-  if not getattr(model, "peels_last_step", False) or "probe" in xs:
+  if not getattr(model, "peels_last_step", False) or "probe" in xs or not len(xs["rng"]):
     return jax.lax.scan(body, carry, xs, unroll=unroll)[1]
   head, tail = (jax.tree_util.tree_map(f, xs) for f in (lambda a: a[:-1], lambda a: a[-1]))
   carry, (preds, aux) = jax.lax.scan(body, carry, head, unroll=unroll)

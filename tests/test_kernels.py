@@ -146,6 +146,7 @@ def _assert_rollout_equals_window_rollout(fast, num_cond: int):
     assert _max_err(run(fast, params, train), run(window, params, train)) < 1e-5
   one = lambda m: rollout(m, params, seed, 1)[0]           # a one-step rollout: the last step only
   assert one(fast).shape == (3, 1, LAYOUT.dim) and _max_err(one(fast), one(window)) < 1e-5
+  assert rollout(fast, params, seed, 0)[0].shape == (3, 0, LAYOUT.dim)     # no step: no peel
   g = lambda m: jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0])))(params)
   assert _max_err(g(fast), g(window)) < 1e-5
 
