@@ -186,9 +186,13 @@ def _cell(z: jnp.ndarray, c: jnp.ndarray):
   return c, o * jnp.tanh(c)
 
 
-def product_form(width: int, rows: int) -> str:
-  """The `PRODUCTS` entry a product of contraction `width` and `rows` rows uses by default."""
-  if width < NT_MIN_HIDDEN:
+def product_form(width: int, rows: int, once: bool = False) -> str:
+  """The `PRODUCTS` entry a product of contraction `width` and `rows` rows uses by default.
+
+  `once`: the product runs once, outside any scan (`pipeline_init`, a rollout's last
+  step): plain, since a transposed weight copy made for one product costs more than it saves.
+  """
+  if width < NT_MIN_HIDDEN or once:
     return "plain"
   if rows >= DX_T_MAX_ROWS:
     return "nt"
@@ -204,9 +208,9 @@ def product_fn(form: str):
   return fns[form]
 
 
-def _rec_fn(hid: int, products: str | None, rows: int):
+def _rec_fn(hid: int, products: str | None, rows: int, once: bool = False):
   """The recurrent product h @ w for `rows` rows in one of `PRODUCTS`; default: `product_form`."""
-  return product_fn(product_form(hid, rows) if products is None else products)
+  return product_fn(product_form(hid, rows, once) if products is None else products)
 
 
 def interleaved_lstms(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
@@ -275,8 +279,7 @@ def pipeline_init(x: jnp.ndarray, lstm1: Mapping, lstm2: Mapping,
       continue
     wi, wh, b = _fused(tree)
     hid = wh.shape[0]
-    # plain by default: no transposed weight copy for one product
-    rec = _rec_fn(hid, products or "plain", x.shape[0])
+    rec = _rec_fn(hid, products, x.shape[0], once=True)
     hs, cs = [], []
     for j in range(steps - 2):
       v = steps - 3 - j
@@ -308,9 +311,9 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
   as the parts x = (h, x_t, ones), w = (W_rec, W_in, b), e.g. through `deferred.product`.
 
   `last`: window `x` is the rollout's last, so only step L - 1 runs (B rows per LSTM
-  instead of (L - 1) B; the later windows' steps would be thrown away), its products
-  plain by default (this step runs once, after the scan, where a transposed weight
-  copy would be made again), and the state returned is None.
+  instead of (L - 1) B; the later windows' steps would be thrown away), its products in
+  `product_form`'s form for a product run `once` (after the scan), and the state
+  returned is None.
 
   Returns:
     (B, 2H) [h_1, h_2] of window `x`, equal to `interleaved_lstms(x)` up to
@@ -335,7 +338,7 @@ def pipeline_step(x: jnp.ndarray, state: tuple, lstm1: Mapping, lstm2: Mapping,
     rows = len(hp) * bsz
     h = jnp.concatenate(hp) if len(hp) > 1 else hp[0]                          # row t B + b: step t + 1
     xin = jnp.swapaxes(x[:, first:2 * steps - 1 + o], 0, 1).reshape(rows, -1)  # its frames
-    rec = _rec_fn(hid, products or ("plain" if last else None), rows)   # last: no weight copy
+    rec = _rec_fn(hid, products, rows, once=last)
     z = product(k, (h, xin, jnp.ones((rows, 1), h.dtype)), (wh, wi, b[None]),   # (rows, 4H)
                 lambda xs, ws: _input_proj(xs[1], ws[1], ws[2]) + rec(xs[0], ws[0]))
     cs, hs = zip(*[_cell(z[t * bsz:(t + 1) * bsz], cp[t]) for t in range(len(hp))])

@@ -131,8 +131,8 @@ class GMMLatent(nn.Module):
   F_s = mu_k + sigma * eps. Deterministic (eval): F_s = sum_i w_i mu_i.
   KL (eq. 10): || sum_i w_i mu_i ||^2.
   Its layer's product is a `deferred.product` (one dW over a training rollout);
-  with `fast_products` it runs in `kernels.product_form`'s form for its shape, except
-  `once` (a rollout's last step, after its scan): plain, no transposed weight copy.
+  with `fast_products` it runs in `kernels.product_form`'s form for its shape (and for
+  `once`, a rollout's last step after its scan).
   """
   num_components: int = _D.num_components
   latent_dim: int = _D.latent_dim
@@ -144,8 +144,8 @@ class GMMLatent(nn.Module):
   @nn.compact
   def __call__(self, h, train: bool, once: bool = False):
     m, l = self.num_components, self.latent_dim
-    fast = (kern.product_fn(kern.product_form(h.shape[1], h.shape[0]))
-            if self.fast_products and h.ndim == 2 and not once else None)   # (rows, in) @ (in, out)
+    form = kern.product_form(h.shape[1], h.shape[0], once)             # (rows, in) @ (in, out)
+    fast = kern.product_fn(form) if self.fast_products and h.ndim == 2 and form != "plain" else None
     dot = lambda x, k, dims, **kw: deferred.product(
         self, "gmm_product", x, k, fast or (lambda a, b: jax.lax.dot_general(a, b, dims, **kw)))
     p = nn.Dense(m * l + m, name="gmm_params", dot_general=dot)(h)
