@@ -414,7 +414,7 @@ def main():
             f"(medians of {len(fac)} paired rounds; per round vs the 1-frame floor: "
             f"{' '.join(f'{r[1]:.2f}' for r in fac)})")
 
-  print(f"device: {jax.devices()[0].device_kind} x{jax.device_count()}  jax {jax.__version__}  "
+  print(f"device: {host.machine()}  jax {jax.__version__}  "
         f"kernels={args.kernels}{' no_cache' if args.no_cache else ''}"
         f"{' no_pipeline' if args.no_pipeline else ''}{' no_defer' if args.no_defer else ''}"
         f"{' no_transposed_floor' if args.no_transposed_floor else ''}  "

@@ -17,6 +17,7 @@ computation: results are bit-identical either way.
 from __future__ import annotations
 
 import ctypes
+import os
 import sys
 
 import jax
@@ -26,6 +27,20 @@ _M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4     # glibc's mallopt parameters (<mallo
 _KEEP_BYTES = 1 << 30                       # freed memory glibc keeps at the top of its heap
 
 _applied: dict[str, bool] | None = None
+
+
+def machine() -> str:
+  """What the timings ran on: JAX's platform and device count, the host's CPU count and, on
+  Linux, the CPU model (e.g. "cpu x1, 2 cpus, AMD EPYC"). Speed factors against the floor
+  depend on it: the ratio of a machine's matmul rate to its memory bandwidth sets how much
+  the non-product work weighs (docs/performance.md, twelfth round)."""
+  desc = f"{jax.devices()[0].platform} x{jax.device_count()}, {os.cpu_count()} cpus"
+  try:
+    with open("/proc/cpuinfo") as f:
+      models = {line.split(":", 1)[1].strip() for line in f if line.startswith("model name")}
+  except OSError:
+    models = set()
+  return desc + (f", {' / '.join(sorted(models))}" if models else "")
 
 
 def _glibc():

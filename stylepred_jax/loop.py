@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 from absl import logging
 
-from stylepred_jax import io_util
+from stylepred_jax import host, io_util
 from stylepred_jax.errors import Interrupted, NonFiniteError
 
 
@@ -141,7 +141,7 @@ class Timing:
         pass
     rec = {"seconds": float(rec["seconds"]) + time.time() - self.t0,
            "steps": int(rec["steps"]) + steps,
-           "machine": f"{jax.devices()[0].platform} x{jax.device_count()}, {os.cpu_count()} cpus"}
+           "machine": host.machine()}
     io_util.atomic_write_json(path, rec)
 
 

@@ -1,4 +1,5 @@
 """`host.reuse_host_memory`: XLA:CPU's temp buffers stay mapped across executions."""
+import os
 import subprocess
 import sys
 import textwrap
@@ -59,3 +60,15 @@ def test_reuse_host_memory_changes_nothing_once_the_backend_exists():
     host._applied = saved
   assert jax.config.values["jax_cpu_enable_async_dispatch"] == before
 
+
+
+def test_machine_names_platform_cpus_and_model():
+  """`host.machine()`, which the benchmarks print and `train_time.json` records: JAX's
+  platform and device count, the CPU count, and on Linux the CPU model from /proc/cpuinfo."""
+  desc = host.machine()
+  assert desc.startswith(f"{jax.devices()[0].platform} x{jax.device_count()}, {os.cpu_count()} cpus")
+  if sys.platform.startswith("linux"):
+    with open("/proc/cpuinfo") as f:
+      model = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), None)
+    if model:
+      assert model in desc

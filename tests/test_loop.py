@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from stylepred_jax import loop
+from stylepred_jax import host, loop
 from stylepred_jax.errors import Interrupted, NonFiniteError
 
 
@@ -101,6 +101,7 @@ def test_timing_record_sums_over_resumes(tmp_path):
   loop.Timing(10).record(str(tmp_path), 5)
   rec = json.loads((tmp_path / "train_time.json").read_text())
   assert rec["steps"] == 15 and rec["seconds"] >= 0
+  assert rec["machine"] == host.machine()          # platform, devices, CPUs and CPU model
 
 
 def test_metrics_log_drops_records_after_the_resume_step(tmp_path):
