@@ -61,7 +61,6 @@ def test_reuse_host_memory_changes_nothing_once_the_backend_exists():
   assert jax.config.values["jax_cpu_enable_async_dispatch"] == before
 
 
-
 def test_machine_names_platform_cpus_and_model():
   """`host.machine()`, which the benchmarks print and `train_time.json` records: JAX's
   platform and device count, the CPU count, and on Linux the CPU model from /proc/cpuinfo."""
