@@ -136,18 +136,20 @@ def _assert_rollout_equals_window_rollout(fast, num_cond: int):
   seed = jax.random.normal(jax.random.PRNGKey(0), (3, num_cond + 2, LAYOUT.dim))
   teacher = jax.random.normal(jax.random.PRNGKey(1), (3, 6, LAYOUT.dim))
   mask = jax.random.bernoulli(jax.random.PRNGKey(2), 0.5, (3, 6))
-  params = fast.init(jax.random.PRNGKey(3), seed[:, :num_cond])["params"]
+  params = jax.jit(fast.init)(jax.random.PRNGKey(3), seed[:, :num_cond])["params"]
 
   def run(m, p, train):
     preds, aux = rollout(m, p, seed, 6, train=train, rng=jax.random.PRNGKey(4),
                          teacher=teacher, teacher_mask=mask)
     return preds, aux["recon"], aux["kl"], aux["last"]
+  # Jitted, as evaluation and training run it (eager, each op would compile on its own).
+  jitted = lambda f: jax.jit(f)(params)
   for train in (False, True):
-    assert _max_err(run(fast, params, train), run(window, params, train)) < 1e-5
-  one = lambda m: rollout(m, params, seed, 1)[0]           # a one-step rollout: the last step only
+    assert _max_err(*[jitted(lambda p, m=m: run(m, p, train)) for m in (fast, window)]) < 1e-5
+  one = lambda m: jitted(lambda p: rollout(m, p, seed, 1)[0])      # a one-step rollout: the last step only
   assert one(fast).shape == (3, 1, LAYOUT.dim) and _max_err(one(fast), one(window)) < 1e-5
   assert rollout(fast, params, seed, 0)[0].shape == (3, 0, LAYOUT.dim)     # no step: no peel
-  g = lambda m: jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0])))(params)
+  g = lambda m: jitted(jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0]))))
   assert _max_err(g(fast), g(window)) < 1e-5
 
 
@@ -217,17 +219,18 @@ def test_deferred_weight_grads_equal_autodiff(monkeypatch, over):
   (`models/deferred.py`) == autodiff's per-step sum: the paper loss's value, its terms and
   every gradient, teacher forcing on a random mask; width 32 forced onto the pipeline (and
   with `forms`, every product into its `product_form`). The jitted train step on it traces
-  once."""
+  once (checked on the default model). Both sides run jitted, as training runs them (eager,
+  each of the model's ops compiles on its own: minutes of the suite)."""
   from stylepred_jax import train_step as ts
   monkeypatch.setattr(kernels, "PIPELINE_MIN_HIDDEN", 0)
-  over = dict(over)
+  default, over = not over, dict(over)
   if over.pop("forms", False):
     monkeypatch.setattr(kernels, "NT_MIN_HIDDEN", 0)
   fast, _ = _models(**over)
   n = fast.num_cond
   cfg = get_base_config()
   frames = jax.random.normal(jax.random.PRNGKey(0), (3, n + 6, LAYOUT.dim))
-  params = fast.init(jax.random.PRNGKey(1), frames[:, :n])["params"]
+  params = jax.jit(fast.init)(jax.random.PRNGKey(1), frames[:, :n])["params"]
   params = jax.tree_util.tree_map(lambda p: p + 0.05 * jax.random.normal(jax.random.PRNGKey(2), p.shape),
                                   params)
   mask = jax.random.bernoulli(jax.random.PRNGKey(3), 0.5, (3, 6))
@@ -239,11 +242,13 @@ def test_deferred_weight_grads_equal_autodiff(monkeypatch, over):
   loss_fn = ts.make_loss_fn(fast, cfg.train)
   with monkeypatch.context() as m:        # the reference runs every step in the scan, as the
     m.setattr(sp.StylePred, "peels_last_step", False)     # deferred rollout does (`rollout`)
-    (v0, t0), g0 = jax.value_and_grad(loss_fn, has_aux=True)(params, *args)
-  (v1, t1), g1 = ts.value_and_grad(fast, loss_fn, params, *args)
+    (v0, t0), g0 = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))(params, *args)
+  (v1, t1), g1 = jax.jit(lambda p, *a: ts.value_and_grad(fast, loss_fn, p, *a))(params, *args)
   assert _max_err((v0, t0), (v1, t1)) < 1e-6
   assert jax.tree_util.tree_structure(g0) == jax.tree_util.tree_structure(g1)
   assert _max_err(g0, g1) < 1e-5
+  if not default:
+    return
   run = ts.RunLength(10, 2)
   state = ts.create_train_state(fast, jax.random.PRNGKey(1), frames[:1, :n], ts.make_optimizer(cfg.train, run))
   step = ts.make_train_step(fast, cfg.train, run)

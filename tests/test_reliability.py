@@ -175,7 +175,7 @@ def test_sigkill_at_random_points_then_resume_is_bit_identical(tmp_path):
 def test_interrupt_saves_and_exits_in_one_line(tmp_path, sig, code):
   """Ctrl-C / SIGTERM: the step finishes, a checkpoint of it is written, one line, no
   traceback, no orbax temporary directory; the same command then finishes the run."""
-  n = 400
+  n = 120     # the signal comes after 3 logged steps, long before the run would end
   w = tmp_path / "w"
   extra = [f"--config.train.num_steps={n}", "--config.train.checkpoint_every=1000",
            "--config.train.log_every=1"]

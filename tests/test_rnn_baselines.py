@@ -106,8 +106,9 @@ def test_deferred_weight_grads_equal_autodiff(monkeypatch):
     assert {v.shape[0] for v in probes["init"].values()} == {5}       # the seed scan's 5 steps
     assert {v.shape[0] for v in probes["step"].values()} == {4}       # the unroll's 4
     loss_fn = ts.make_loss_fn(model, cfg.train, "mse")
-    (v0, _), g0 = jax.value_and_grad(loss_fn, has_aux=True)(params, *args)
-    (v1, _), g1 = ts.value_and_grad(model, loss_fn, params, *args)
+    # Both sides jitted, as training runs them (eager, each op would compile on its own).
+    (v0, _), g0 = jax.jit(jax.value_and_grad(loss_fn, has_aux=True))(params, *args)
+    (v1, _), g1 = jax.jit(lambda p, *a: ts.value_and_grad(model, loss_fn, p, *a))(params, *args)
     assert abs(float(v0) - float(v1)) < 1e-6
     assert jax.tree_util.tree_structure(g0) == jax.tree_util.tree_structure(g1)
     for a, b in zip(jax.tree_util.tree_leaves(g0), jax.tree_util.tree_leaves(g1)):

@@ -182,3 +182,36 @@ def test_val_selection_scores_the_best_val_checkpoint(smoke, tmp_path):
   best_step = min(vals, key=vals.get)
   assert res["checkpoint"]["selected_by"] == "val" and res["checkpoint"]["step"] == best_step
   assert res["checkpoint"]["val_error"] == pytest.approx(vals[best_step])
+
+
+_CACHE_PROGRAM = """
+import json, sys
+import jax, jax.numpy as jnp
+from stylepred_jax import experiment
+from stylepred_jax.configs import synthetic
+cfg = synthetic.get_config("smoke")
+cfg.compile_cache_dir = sys.argv[1]
+folder = experiment.enable_compile_cache(cfg)
+jax.jit(lambda x: x * 3.0 + 1.25)(jnp.arange(7.0)).block_until_ready()   # a ~30 ms compile
+print(json.dumps({"folder": folder}))
+"""
+
+
+@pytest.mark.parametrize("setting", ["", "none"])
+def test_compile_cache_is_on_by_default_for_every_compile_and_none_turns_it_off(tmp_path, setting):
+  """`config.compile_cache_dir`: "" (the default) caches under $XDG_CACHE_HOME/stylepred_jax,
+  every compile however short (the eager initialisation's one-op compiles); "none": no cache."""
+  import subprocess
+  import sys
+  from stylepred_jax.configs.base import get_base_config
+  assert get_base_config().compile_cache_dir == ""
+  env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "xdg"))
+  r = subprocess.run([sys.executable, "-c", _CACHE_PROGRAM, setting], capture_output=True,
+                     text=True, timeout=300, env=env)
+  assert r.returncode == 0, r.stderr[-2000:]
+  folder = json.loads(r.stdout.strip().splitlines()[-1])["folder"]
+  if setting == "none":
+    assert folder is None and not (tmp_path / "xdg").exists()
+  else:
+    assert folder == str(tmp_path / "xdg" / "stylepred_jax" / "jax_cache")
+    assert os.listdir(folder)                          # the short compile was written
