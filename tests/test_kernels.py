@@ -275,7 +275,7 @@ def test_unrolled_training_scan_equals_the_scan_loop(monkeypatch):
   assert fast.unrolls_training_scan
   n = fast.num_cond
   frames = jax.random.normal(jax.random.PRNGKey(0), (3, n + 6, LAYOUT.dim))
-  params = fast.init(jax.random.PRNGKey(1), frames[:, :n])["params"]
+  params = jax.jit(fast.init)(jax.random.PRNGKey(1), frames[:, :n])["params"]
   mask = jax.random.bernoulli(jax.random.PRNGKey(3), 0.5, (3, 6))
   args = (frames, mask, jax.random.PRNGKey(4), jax.random.PRNGKey(5))
 
@@ -284,7 +284,7 @@ def test_unrolled_training_scan_equals_the_scan_loop(monkeypatch):
     probes = ts.deferral_probes(fast, params, frames[:, :n], 6)     # as `ts.value_and_grad` runs it
     jaxpr = jax.make_jaxpr(lambda p, q: loss_fn(p, *args, probes=q))(params, probes).jaxpr
     loops = [e.params["unroll"] for e in jaxpr.eqns if e.primitive.name == "scan"]
-    return loops, ts.value_and_grad(fast, loss_fn, params, *args)
+    return loops, jax.jit(lambda p: ts.value_and_grad(fast, loss_fn, p, *args))(params)   # as training runs it
   loops_unrolled, (v1, g1) = run()
   monkeypatch.setattr(type(fast), "unrolls_training_scan", property(lambda self: False))
   loops_scan, (v0, g0) = run()

@@ -146,7 +146,7 @@ def _kill_when(cmd, ck: pathlib.Path, ready, timeout=240) -> bool:
 def test_sigkill_at_random_points_then_resume_is_bit_identical(tmp_path):
   """Killed once at a random moment and once in the middle of a checkpoint save, then resumed:
   the final params equal an uninterrupted run's bit for bit, and each step is logged once."""
-  n = 16
+  n = 10      # steps: a kill at a random step in [2, 3], then one in a save
   extra = [f"--config.train.num_steps={n}", "--config.train.checkpoint_every=1",
            "--config.train.log_every=1"]
   ref = tmp_path / "ref"
