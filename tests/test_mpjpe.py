@@ -1,6 +1,5 @@
 """The 3D protocol and siMLPe: kinematics vs a scipy oracle, window rule vs a loop, the
 weight loader, and the authors' released weights reproducing their numbers."""
-import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -15,7 +14,10 @@ from stylepred_jax.evaluation import mpjpe as mpjpe_protocol
 from stylepred_jax.models import simlpe
 from stylepred_jax.rollout import make_predict_fn
 
-WEIGHTS = pathlib.Path(__file__).resolve().parents[2] / "shared" / "weights" / "simlpe" / "h36m_model_40000.npz"
+from conftest import SHARED_DATA
+
+# The released weights lie beside the data (`STYLEPRED_SHARED_DATA` moves both).
+WEIGHTS = SHARED_DATA.parent / "weights" / "simlpe" / "h36m_model_40000.npz"
 
 
 def _oracle_positions(frame99: np.ndarray) -> np.ndarray:
