@@ -71,8 +71,9 @@ def enable_compile_cache(config) -> str | None:
   os.makedirs(d, exist_ok=True)
   jax.config.update("jax_compilation_cache_dir", d)
   # Every compile, however short: the model's initialisation runs eagerly (its params keep
-  # the bits of every earlier release), and its ~200 one-op compiles, ~30 ms each, are most
-  # of a run's start-up; cached, a second run initialises in ~2.5 s instead of ~10 s.
+  # the bits of every earlier release), and its ~200 one-op compiles, ~35 ms each, are most
+  # of a run's start-up; cached, a second run initialises in ~2.6 s instead of ~11 s
+  # (docs/performance.md, thirteenth round).
   jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
   return d
 
