@@ -1,6 +1,6 @@
 """Speed of the paper-size model against this machine's floor (docs/performance.md).
 
-  python benchmarks/bench_train.py [--steps 20] [--rounds 5] [--kernels fast|plain] [--unroll 10]
+  python benchmarks/bench_train.py [--steps 20] [--rounds 15] [--kernels fast|plain] [--unroll 10]
       [--no_pipeline] [--no_defer] [--no_reuse_host_memory] [--no_transposed_floor]
 
 Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
@@ -25,8 +25,10 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
     is floor / time. The machine's matmul rate drifts by 20-50 % from one minute to
     the next, so the work and its floor are measured in alternating rounds: each
     round times the work (its fastest call, as each matmul rate is the fastest of
-    its timings), then re-measures every matmul rate; the line gives the medians
-    and each round's factor;
+    its timings), then re-measures every matmul rate; the line gives the medians,
+    a bootstrap 95 % interval of the N-frame median over the rounds, and each
+    round's factor (15 rounds: with 5 the interval was 1.20-1.52x for one train
+    step, too wide to tell 1.3x from 1.45x; docs/performance.md, fourteenth round);
   * compiled temp memory (XLA memory analysis) and the process's peak RSS;
   * minor page faults per train step and per rollout: with `host.reuse_host_memory`
     (on, as in the experiment mains; `--no_reuse_host_memory` for JAX's defaults) XLA's
@@ -51,6 +53,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -162,6 +165,15 @@ def paired_rounds(work, floors, rounds: int) -> tuple[float, list[float], list[l
   factors = [[t / f for f in fl] for t, fl in zip(times, fls)]
   med_fl = [statistics.median(col) for col in zip(*fls)]
   return statistics.median(times), med_fl, factors
+
+
+def median_interval(values: list[float], draws: int = 4000) -> tuple[float, float]:
+  """Percentile-bootstrap 95 % interval of the median of `values` (the paired rounds' factors,
+  the independent units here); seeded, so a printed line can be recomputed from its rounds."""
+  v = np.asarray(values, np.float64)
+  idx = np.random.default_rng(0).integers(0, len(v), (draws, len(v)))
+  meds = np.median(v[idx], axis=1)
+  return float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
 
 
 def _temp_mb(jitted, *args) -> float:
@@ -325,7 +337,8 @@ def main():
                   help="LSTMs re-run per window in the rollout (kernels.PIPELINE_MIN_HIDDEN off)")
   ap.add_argument("--no_defer", action="store_true",
                   help="weight gradients per unrolled step (models/deferred.py off)")
-  ap.add_argument("--rounds", type=int, default=5, help="paired rounds of work and floor")
+  ap.add_argument("--rounds", type=int, default=15,
+                  help="paired rounds of work and floor (5 gave a 95 %% interval of the median 0.3x wide)")
   ap.add_argument("--no_reuse_host_memory", action="store_true",
                   help="JAX's and glibc's defaults (config.reuse_host_memory=False; host.py)")
   ap.add_argument("--skip_main_job", action="store_true")
@@ -410,8 +423,10 @@ def main():
 
   def factors(fl, fac):
     meds = " / ".join(f"{statistics.median(col):.2f}x" for col in zip(*fac))
+    lo, hi = median_interval([r[0] for r in fac])
     return (f"floor {' / '.join(f'{f * 1e3:.0f}' for f in fl)} ms: {meds} the floor "
-            f"(medians of {len(fac)} paired rounds; per round vs the 1-frame floor: "
+            f"(medians of {len(fac)} paired rounds; 95 % bootstrap interval of the N-frame "
+            f"median {lo:.2f}-{hi:.2f}x; per round vs the 1-frame floor: "
             f"{' '.join(f'{r[1]:.2f}' for r in fac)})")
 
   print(f"device: {host.machine()}  jax {jax.__version__}  "
