@@ -169,7 +169,7 @@ def paired_rounds(work, floors, rounds: int) -> tuple[float, list[float], list[l
 
 def median_interval(values: list[float], draws: int = 4000) -> tuple[float, float]:
   """Percentile-bootstrap 95 % interval of the median of `values` (the paired rounds' factors,
-  the independent units here); seeded, so a printed line can be recomputed from its rounds."""
+  the independent units here); seeded, so the same rounds always give the same interval."""
   v = np.asarray(values, np.float64)
   idx = np.random.default_rng(0).integers(0, len(v), (draws, len(v)))
   meds = np.median(v[idx], axis=1)

@@ -11,7 +11,8 @@ _spec = importlib.util.spec_from_file_location("bench_train", _PATH)
 bench = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(bench)
 
-# The 15 per-round factors of one quiet run (docs/performance.md, fourteenth round).
+# The 15 per-round factors (against the 1-frame floor) of one quiet run (docs/performance.md,
+# fourteenth round).
 ROUNDS = [1.00, 1.34, 1.35, 1.33, 1.16, 1.29, 1.23, 1.39, 1.39, 1.19, 1.54, 1.26, 1.24, 1.40, 1.27]
 
 
