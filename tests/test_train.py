@@ -2,6 +2,8 @@ import glob
 import importlib.util
 import json
 import os
+import subprocess
+import sys
 
 import chex
 import jax
@@ -10,6 +12,7 @@ import numpy as np
 import pytest
 
 from stylepred_jax import experiment
+from stylepred_jax.configs.base import get_base_config
 from stylepred_jax.models import kernels
 
 from conftest import tensorboard_events
@@ -201,9 +204,6 @@ print(json.dumps({"folder": folder}))
 def test_compile_cache_is_on_by_default_for_every_compile_and_none_turns_it_off(tmp_path, setting):
   """`config.compile_cache_dir`: "" (the default) caches under $XDG_CACHE_HOME/stylepred_jax,
   every compile however short (the eager initialisation's one-op compiles); "none": no cache."""
-  import subprocess
-  import sys
-  from stylepred_jax.configs.base import get_base_config
   assert get_base_config().compile_cache_dir == ""
   env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "xdg"))
   r = subprocess.run([sys.executable, "-c", _CACHE_PROGRAM, setting], capture_output=True,
