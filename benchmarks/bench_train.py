@@ -50,6 +50,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -174,6 +175,37 @@ def median_interval(values: list[float], draws: int = 4000) -> tuple[float, floa
   idx = np.random.default_rng(0).integers(0, len(v), (draws, len(v)))
   meds = np.median(v[idx], axis=1)
   return float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
+
+
+class PaperTrainSetup(NamedTuple):
+  model: Any
+  layout: Any
+  state: Any
+  step: Any
+  batch: dict
+  rng: jax.Array
+
+
+def paper_train_setup(lstm_hidden: int = 1024, kernels_name: str = "fast", unroll: int = 10,
+                      batch: int = 32, stateful: bool = True) -> PaperTrainSetup:
+  """The paper-size model (base config, 25-joint 81-D frame), its Adam state and jitted train
+  step, and one batch of random frames: what this benchmark and `profile_train.py` time.
+  `stateful=False`: the window model (every step re-encodes all N frames)."""
+  cfg = base_config.get_base_config()
+  cfg.model.lstm_hidden = lstm_hidden
+  cfg.model.kernels = kernels_name
+  cfg.train.unroll = unroll
+  layout = paper_layout([f"j{i}" for i in range(25)])
+  model = build_model(cfg.model, layout)
+  if not stateful:
+    model = model.clone(stateful=False)
+  n = model.num_cond
+  tx = make_optimizer(cfg.train, RunLength(1000, 150))
+  state = create_train_state(model, jax.random.PRNGKey(0), jnp.zeros((1, n, layout.dim)), tx)
+  step = make_train_step(model, cfg.train, RunLength(1000, 150))
+  rng = jax.random.PRNGKey(0)
+  frames = jax.random.normal(rng, (batch, n + unroll, layout.dim))
+  return PaperTrainSetup(model, layout, state, step, {"frames": frames}, rng)
 
 
 def _temp_mb(jitted, *args) -> float:
@@ -357,21 +389,12 @@ def main():
   if args.no_defer:
     from stylepred_jax.models import stylepred
     stylepred.StylePred.defers_weight_grads = property(lambda self: False)
-  cfg = base_config.get_base_config()
-  cfg.model.lstm_hidden = args.lstm_hidden
-  cfg.model.kernels = args.kernels
-  cfg.train.unroll = args.unroll
-  layout = paper_layout([f"j{i}" for i in range(25)])
-  model = build_model(cfg.model, layout)
-  if args.no_cache:
-    model = model.clone(stateful=False)
+  setup = paper_train_setup(args.lstm_hidden, args.kernels, args.unroll, args.train_batch,
+                            stateful=not args.no_cache)
+  model, layout, state, step, batch, rng = (setup.model, setup.layout, setup.state, setup.step,
+                                            setup.batch, setup.rng)
   n, k = model.num_cond, args.unroll
-  tx = make_optimizer(cfg.train, RunLength(1000, 150))
-  state = create_train_state(model, jax.random.PRNGKey(0), jnp.zeros((1, n, layout.dim)), tx)
   nparams = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
-  step = make_train_step(model, cfg.train, RunLength(1000, 150))
-  rng = jax.random.PRNGKey(0)
-  batch = {"frames": jax.random.normal(rng, (args.train_batch, n + k, layout.dim))}
 
   train_mem = _temp_mb(step, state, batch, rng)
   state, m = step(state, batch, rng)

@@ -30,3 +30,36 @@ def test_median_interval_narrows_with_more_rounds_of_the_same_spread():
   narrow = bench.median_interval(ROUNDS * 3)
   assert narrow[1] - narrow[0] < wide[1] - wide[0]
   assert bench.median_interval([1.25] * 7) == (1.25, 1.25)
+
+
+_PROF = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "profile_train.py"
+_pspec = importlib.util.spec_from_file_location("profile_train", _PROF)
+prof = importlib.util.module_from_spec(_pspec)
+_pspec.loader.exec_module(prof)
+
+
+def test_occupancy_counts_running_ops_and_products_over_the_span():
+  ivs = [(0, 10, True), (5, 15, False), (20, 25, True), (20, 22, True)]
+  occ = prof.occupancy(ivs)
+  assert occ == {(0, 0): 5, (1, 1): 5 + 3, (2, 1): 5, (1, 0): 5, (2, 2): 2}
+  assert sum(occ.values()) == 25                              # first start to last end
+  assert prof.occupancy([(0, 4, False)] * 3) == {(2, 0): 4}    # three at once capped at two
+
+
+def test_split_steps_cuts_at_the_largest_gaps_not_inside_a_long_op():
+  step = [(0, 50, True), (10, 12, False), (55, 60, False)]    # a 43-unit hole inside the long op
+  three = [[(a + o, b + o, p) for a, b, p in step] for o in (0, 100, 200)]
+  got = prof.split_steps([iv for s in three[::-1] for iv in s], 3)
+  assert got == [sorted(s) for s in three]
+  assert prof.split_steps(step, 1) == [sorted(step)]
+
+
+def test_hlo_instructions_marks_the_matmul_and_not_the_elementwise_ops():
+  import jax
+  import jax.numpy as jnp
+  f = jax.jit(lambda a, b: jnp.tanh(a @ b) + 1.0)
+  text = f.lower(jnp.ones((8, 16)), jnp.ones((16, 32))).compile().as_text()
+  ins = prof.hlo_instructions(text)
+  products = [n for n, (_, _, p) in ins.items() if p]
+  assert products and all(ins[n][1] == "f32[8,32]" for n in products)
+  assert any(op != "parameter" and not p for op, _, p in ins.values())   # the tanh/add
