@@ -391,8 +391,7 @@ def main():
     stylepred.StylePred.defers_weight_grads = property(lambda self: False)
   setup = paper_train_setup(args.lstm_hidden, args.kernels, args.unroll, args.train_batch,
                             stateful=not args.no_cache)
-  model, layout, state, step, batch, rng = (setup.model, setup.layout, setup.state, setup.step,
-                                            setup.batch, setup.rng)
+  model, layout, state, step, batch, rng = setup
   n, k = model.num_cond, args.unroll
   nparams = sum(x.size for x in jax.tree_util.tree_leaves(state.params))
 

@@ -115,8 +115,7 @@ def main():
   import jax
   from benchmarks.bench_train import paper_train_setup
 
-  setup = paper_train_setup(args.lstm_hidden, "fast", args.unroll, args.batch)
-  step, state, batch, rng = setup.step, setup.state, setup.batch, setup.rng
+  _, _, state, step, batch, rng = paper_train_setup(args.lstm_hidden, "fast", args.unroll, args.batch)
   ins = hlo_instructions(step.lower(state, batch, rng).compile().as_text())
   for _ in range(3):
     state, m = step(state, batch, rng)
@@ -149,14 +148,14 @@ def main():
     occ.update(occupancy(s))
   k = len(per_step)
   wall = sum(occ.values()) / k
-  groups, calls = collections.Counter(), collections.Counter()
+  groups, calls, kinds = collections.Counter(), collections.Counter(), collections.Counter()
   for e in ops:
     opcode, shape, prod = ins[e["name"]]
     key = f"{'product' if prod else opcode:8s} {shape:24s} {re.sub(r'[.0-9]+$', '', e['name'])}"
     groups[key] += e["dur"] / 1e3 / k
     calls[key] += 1 / k
-  prod_t = sum(e["dur"] for e in ops if ins[e["name"]][2]) / 1e3 / k
-  other_t = sum(e["dur"] for e in ops if not ins[e["name"]][2]) / 1e3 / k
+    kinds[prod] += e["dur"] / 1e3 / k
+  prod_t, other_t = kinds[True], kinds[False]
   cores = os.cpu_count() or 1
 
   print(f"device: {host.machine()}  jax {jax.__version__}  lstm_hidden={args.lstm_hidden} "

@@ -1,4 +1,5 @@
-"""`benchmarks/bench_train.py`'s interval of a median over paired rounds."""
+"""The benchmarks' pure parts: `bench_train.py`'s interval of a median over paired rounds and
+`profile_train.py`'s trace arithmetic."""
 import importlib.util
 import pathlib
 
@@ -6,10 +7,18 @@ import numpy as np
 import pytest
 from scipy import stats
 
-_PATH = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "bench_train.py"
-_spec = importlib.util.spec_from_file_location("bench_train", _PATH)
-bench = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench)
+
+def _load(name: str):
+  """benchmarks/<name>.py as a module (the folder is not a package)."""
+  path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+  spec = importlib.util.spec_from_file_location(name, path)
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  return module
+
+
+bench = _load("bench_train")
+prof = _load("profile_train")
 
 # The 15 per-round factors (against the 1-frame floor) of one quiet run (docs/performance.md,
 # fourteenth round).
@@ -30,12 +39,6 @@ def test_median_interval_narrows_with_more_rounds_of_the_same_spread():
   narrow = bench.median_interval(ROUNDS * 3)
   assert narrow[1] - narrow[0] < wide[1] - wide[0]
   assert bench.median_interval([1.25] * 7) == (1.25, 1.25)
-
-
-_PROF = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "profile_train.py"
-_pspec = importlib.util.spec_from_file_location("profile_train", _PROF)
-prof = importlib.util.module_from_spec(_pspec)
-_pspec.loader.exec_module(prof)
 
 
 def test_occupancy_counts_running_ops_and_products_over_the_span():
