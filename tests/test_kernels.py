@@ -26,8 +26,8 @@ def _max_err(a, b):
 @pytest.mark.parametrize("n", [2, 3, 5, 6])
 def test_interleaved_lstms_equal_flax_rnn(n, products):
   """Zero-state first step, lock-step batched recurrent matmul == two nn.RNN(OptimizedLSTMCell),
-  with the recurrent products plain or as transposed problems (`kernels.matmul_t` and
-  `matmul_dx_t`, custom VJPs)."""
+  with the recurrent products in each of `kernels.PRODUCTS` (plain, the custom VJPs
+  `matmul_t`, `matmul_dx_t`, `matmul_nt`, `matmul_xt`)."""
   hid = 48
   x = jax.random.normal(jax.random.PRNGKey(0), (4, n, 6))
 
@@ -60,24 +60,29 @@ def test_recurrent_product_forms_by_width_and_rows():
   assert kernels.product_form(1024, 64) == "transposed_dx"
   assert kernels.product_form(1024, 256) == "nt"
   assert kernels.product_form(4000, 32) == "transposed"            # the GMM layer's input
+  assert kernels.product_form(1024, 32, once=True) == "xt"         # no weight copy for one product
+  assert kernels.product_form(1024, 256, once=True) == "plain"
+  assert kernels.product_form(256, 32, once=True) == "plain"
   with pytest.raises(ValueError, match="products='tn'"):
     kernels.interleaved_lstms(jnp.zeros((2, 3, 6)), *[kernels.lstm_param_tree(
         jax.random.PRNGKey(0), 6, 8)] * 2, products="tn")
 
 
-@pytest.mark.parametrize("rows,form", [(3, "transposed"), (70, "transposed_dx"), (130, "nt")])
+@pytest.mark.parametrize("rows,once,form", [(3, False, "transposed"), (70, False, "transposed_dx"),
+                                            (130, False, "nt"), (5, True, "xt")])
 @pytest.mark.parametrize("sampling", ["mean", "component"])
-def test_gmm_latent_product_forms_equal_plain(monkeypatch, rows, form, sampling):
+def test_gmm_latent_product_forms_equal_plain(monkeypatch, rows, once, form, sampling):
   """`GMMLatent(fast_products=True)`, its product in `product_form`'s form (the width forced
-  to 0 so each row count picks its form) == the plain Dense: outputs, KL and gradients."""
+  to 0 so each row count picks its form; `once`: a rollout's last step) == the plain Dense:
+  outputs, KL and gradients."""
   monkeypatch.setattr(kernels, "NT_MIN_HIDDEN", 0)
-  assert kernels.product_form(40, rows) == form
+  assert kernels.product_form(40, rows, once) == form
   h = jax.random.normal(jax.random.PRNGKey(0), (rows, 40))
   mods = [sp.GMMLatent(4, 6, 0.3, sampling, fast_products=f) for f in (False, True)]
   params = mods[0].init({"params": jax.random.PRNGKey(1), "latent": jax.random.PRNGKey(2)}, h, True)
 
   def loss(mod, p, h):
-    z, kl = mod.apply(p, h, True, rngs={"latent": jax.random.PRNGKey(3)})
+    z, kl = mod.apply(p, h, True, once, rngs={"latent": jax.random.PRNGKey(3)})
     return jnp.sum(jnp.sin(z)) + jnp.sum(kl), (z, kl)
   (v0, o0), g0 = jax.value_and_grad(lambda p, h: loss(mods[0], p, h), (0, 1), has_aux=True)(params, h)
   (v1, o1), g1 = jax.value_and_grad(lambda p, h: loss(mods[1], p, h), (0, 1), has_aux=True)(params, h)

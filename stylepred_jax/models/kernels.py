@@ -129,6 +129,17 @@ matmul_dx_t.defvjp(lambda x, w: (matmul_dx_t(x, w), (x, w)), _t_bwd)
 
 
 @jax.custom_vjp
+def matmul_xt(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
+  """x @ w for few rows of x without a weight copy: the dot (xᵀ)ᵀ w on a transposed copy of
+  x (small), which XLA:CPU runs 1.1-1.9x faster than x w below 128 rows at the recurrent
+  and GMM shapes (docs/performance.md, nineteenth round); backward as `matmul_dx_t`'s."""
+  return jnp.einsum("...km,...kn->...mn", jax.lax.optimization_barrier(jnp.swapaxes(x, -1, -2)), w)
+
+
+matmul_xt.defvjp(lambda x, w: (matmul_xt(x, w), (x, w)), _t_bwd)
+
+
+@jax.custom_vjp
 def matmul_nt(x: jnp.ndarray, w: jnp.ndarray) -> jnp.ndarray:
   """x @ w for many rows of x: an NT dot x (wᵀ)ᵀ on a transposed copy of w, which XLA:CPU
   runs 4-17 % faster than x w from 128 rows (docs/performance.md, tenth round); backward
@@ -155,12 +166,14 @@ def _transposed(w: jnp.ndarray) -> jnp.ndarray:
 # NT_MAX_ROWS rows as transposed problems forward and backward (`matmul_t`, on a transposed
 # copy of the weight made once a step), below DX_T_MAX_ROWS with the backward's dx only
 # transposed (`matmul_dx_t`: a forward of 64 rows is about as fast plain, without the copy),
-# and from DX_T_MAX_ROWS on as NT dots (`matmul_nt`). Below the width the products stay
-# plain, so the `:cpu` runs keep their bits (docs/performance.md).
+# and from DX_T_MAX_ROWS on as NT dots (`matmul_nt`); a product run once (no copy made for
+# it) below DX_T_MAX_ROWS rows on a transposed copy of its few-row operand (`matmul_xt`).
+# Below the width the products stay plain, so the `:cpu` runs keep their bits
+# (docs/performance.md).
 NT_MIN_HIDDEN = 512
 NT_MAX_ROWS = 64
 DX_T_MAX_ROWS = 128
-PRODUCTS = ("plain", "transposed", "transposed_dx", "nt")
+PRODUCTS = ("plain", "transposed", "transposed_dx", "nt", "xt")
 
 
 def _lstm_plan(n: int) -> tuple[tuple[int, int], tuple[int, int]]:
@@ -190,10 +203,13 @@ def product_form(width: int, rows: int, once: bool = False) -> str:
   """The `PRODUCTS` entry a product of contraction `width` and `rows` rows uses by default.
 
   `once`: the product runs once, outside any scan (`pipeline_init`, a rollout's last
-  step): plain, since a transposed weight copy made for one product costs more than it saves.
+  step): no transposed weight copy, which costs more than it saves for one product; below
+  DX_T_MAX_ROWS rows `matmul_xt`, else plain.
   """
-  if width < NT_MIN_HIDDEN or once:
+  if width < NT_MIN_HIDDEN:
     return "plain"
+  if once:
+    return "xt" if rows < DX_T_MAX_ROWS else "plain"
   if rows >= DX_T_MAX_ROWS:
     return "nt"
   return "transposed" if rows < NT_MAX_ROWS else "transposed_dx"
@@ -202,7 +218,8 @@ def product_form(width: int, rows: int, once: bool = False) -> str:
 def product_fn(form: str):
   """The product x @ w (over the last two axes) in the form `form`, one of `PRODUCTS`;
   every form has the same values and gradients up to float rounding."""
-  fns = {"plain": _plain, "transposed": matmul_t, "transposed_dx": matmul_dx_t, "nt": matmul_nt}
+  fns = {"plain": _plain, "transposed": matmul_t, "transposed_dx": matmul_dx_t, "nt": matmul_nt,
+         "xt": matmul_xt}
   if form not in fns:
     raise ValueError(f"kernels: products={form!r}; expected one of {PRODUCTS} or None")
   return fns[form]
