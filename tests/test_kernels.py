@@ -53,7 +53,7 @@ def test_interleaved_lstms_equal_flax_rnn(n, products):
 
 def test_recurrent_product_forms_by_width_and_rows():
   """Other forms only from the width on: transposed problems for few rows, NT dots for
-  many; a bad form is named."""
+  many, (xᵀ)ᵀ W for a product run once on few rows; a bad form is named."""
   assert kernels.product_form(256, 32) == "plain"                  # the :cpu runs keep their bits
   assert kernels.product_form(256, 256) == "plain"
   assert kernels.product_form(1024, 32) == "transposed"
