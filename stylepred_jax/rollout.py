@@ -47,7 +47,10 @@ class StatefulModel(Protocol):
   `step` returns (pred (B, D), carry, aux): aux holds `last` (B, D), the frame
   the prediction is residual to, and for the paper's loss `recon` and `kl`.
   Optional: `peels_last_step` and `step(carry, train, last=True)`, a final step that
-  skips work for later steps (its carry is not used again; `_scan_steps`).
+  skips work for later steps (its carry is not used again; `_scan_steps`); and
+  `finishes_steps` with `finish(aux)`, which maps the steps' stacked aux (steps on
+  axis 0) once after the scan, for outputs that nothing feeds back (the paper's
+  reconstruction decoder, run over all steps' rows at once).
   """
   num_cond: int
   stateful: bool
@@ -156,6 +159,8 @@ def rollout(model: nn.Module, params, seed_frames: jnp.ndarray, horizon: int, *,
     return feed(carry, frame), (pred, aux)
 
   preds, aux = _scan_steps(model, body, step, carry, xs, unroll)
+  if getattr(model, "finishes_steps", False):
+    aux = model.apply({"params": params}, aux, method="finish")
   inputs = {k: v for k, v in (("step", aux.pop("deferred", None)), ("init", init_inputs)) if v}
   swap = lambda a: jnp.swapaxes(a, 0, 1) if a.ndim >= 2 else a
   aux = dict(jax.tree_util.tree_map(swap, aux), **({"deferred": inputs} if inputs else {}))

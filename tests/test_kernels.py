@@ -154,7 +154,8 @@ def _assert_rollout_equals_window_rollout(fast, num_cond: int):
   one = lambda m: jitted(lambda p: rollout(m, p, seed, 1)[0])      # a one-step rollout: the last step only
   assert one(fast).shape == (3, 1, LAYOUT.dim) and _max_err(one(fast), one(window)) < 1e-5
   assert rollout(fast, params, seed, 0)[0].shape == (3, 0, LAYOUT.dim)     # no step: no peel
-  g = lambda m: jitted(jax.grad(lambda p: jnp.sum(jnp.sin(run(m, p, True)[0]))))
+  # recon too: with the pipeline, `finish` decodes every step's f_s at once after the scan
+  g = lambda m: jitted(jax.grad(lambda p: sum(jnp.sum(jnp.sin(a)) for a in run(m, p, True)[:2])))
   assert _max_err(g(fast), g(window)) < 1e-5
 
 
@@ -211,6 +212,7 @@ def test_pipelined_rollout_equals_window_rollout(monkeypatch, num_cond):
   predictions and gradients, teacher forcing included; width 32 forced onto the pipeline."""
   monkeypatch.setattr(kernels, "PIPELINE_MIN_HIDDEN", 0)
   fast, _ = _models(num_cond=num_cond)
+  assert fast.finishes_steps and not fast.clone(stateful=False).finishes_steps
   assert fast.peels_last_step                          # the rollouts below end with step(last=True)
   assert "lstm" in fast.apply(fast.init(jax.random.PRNGKey(3), jnp.zeros((1, num_cond, LAYOUT.dim))),
                               jnp.zeros((2, num_cond, LAYOUT.dim)), method="init_carry")

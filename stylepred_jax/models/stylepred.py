@@ -294,13 +294,17 @@ class StylePred(nn.Module):
       raise ValueError("style_feature: this model has no style encoder (w/o SE)")
     return self.latent_head(self._spatial(frames), False)[0]
 
-  def _predict(self, frames, spatial, train: bool, f_t=None, once: bool = False) -> dict:
+  def _predict(self, frames, spatial, train: bool, f_t=None, once: bool = False,
+               later_recon: bool = False) -> dict:
     f_t = self.temporal(frames) if f_t is None else f_t
     out = {}
     if self.style_encoder:
       f_s, kl = self.latent_head(spatial, train, once)
       dec_in = jnp.concatenate([f_s, f_t], -1)
-      out["recon"] = self.recon_decoder(f_s)
+      if later_recon:                # `finish` decodes every step's f_s at once
+        out["recon_input"] = f_s
+      else:
+        out["recon"] = self.recon_decoder(f_s)
       out["kl"] = kl
     else:
       dec_in = f_t
@@ -396,8 +400,23 @@ class StylePred(nn.Module):
     if self.pipelines_lstm:
       f_t, lstm = self.temporal(w, carry["lstm"], pipeline="last" if last else "step")
       carry = dict(carry, lstm=lstm)
-    out = self._predict(w, spatial, train, f_t, once=last)
+    out = self._predict(w, spatial, train, f_t, once=last, later_recon=self.finishes_steps)
     return out["pred"], carry, dict(out, last=w[:, -1])
+
+  @property
+  def finishes_steps(self) -> bool:
+    """Whether a rollout's steps leave the reconstruction decoder (eq. 8's x~, which nothing
+    feeds back) to `finish`, which runs it once over all steps' rows instead of once a step
+    (docs/performance.md, twentieth round). On with the pipeline, whose switch marks the
+    paths that change float rounding."""
+    return self.stateful and self.pipelines_lstm and self.style_encoder
+
+  def finish(self, aux: dict) -> dict:
+    """The rollout's stacked per-step aux (steps on axis 0) with `recon` decoded from every
+    step's `recon_input` (the sampled f_s) in one call of the decoder."""
+    aux = dict(aux)
+    aux["recon"] = self.recon_decoder(aux.pop("recon_input"))
+    return aux
 
   def feed(self, carry, frame):
     frame = frame[:, None].astype(carry["window"].dtype)
