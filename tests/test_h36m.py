@@ -3,8 +3,9 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
-from stylepred_jax.data import h36m
+from stylepred_jax.data import h36m, textparse
 
 PUBLISHED_ZERO_VELOCITY = {   # Martinez et al. 2017, Table 1 (docs/protocols.md)
     "walking": [0.39, 0.68, 0.99, 1.15, 1.35, 1.32],
@@ -37,6 +38,61 @@ def test_parse_reports_file_and_line(tmp_path):
     h36m.load_file(tmp_path / "S9" / "eating_2.txt")
 
 
+# Tokens the line-by-line reader refuses, or that sit at its edges (sanity bound, signs,
+# points), for the fast path's equality test below.
+_EDGE_TOKENS = ("", "1_0", "..", "1e", "-", "+", "+-1", "1 2", "nan", "inf", "1e999", "0x1",
+                "1.5.", ".e5", "1e+-5", "abc", "\u0661", "\t1", "1\t", " 1 ", "1.", ".5", "-.5",
+                "+0", "00012", "-0", "1E+2", "1e-3", "999999.9", "1000000", "-1e6", "2e6")
+
+
+@st.composite
+def _h36m_texts(draw):
+  rows = []
+  for _ in range(draw(st.integers(0, 4))):
+    vals = draw(st.lists(st.floats(-2e3, 2e3, allow_nan=False), min_size=99, max_size=99))
+    fmt = draw(st.sampled_from(["{:.7f}", "{!r}", "{:e}", "{:g}", "{:+.3f}"]))
+    toks = [fmt.format(v) for v in vals]
+    for _ in range(draw(st.integers(0, 2))):
+      toks[draw(st.integers(0, 98))] = draw(st.sampled_from(_EDGE_TOKENS))
+    cols = draw(st.sampled_from([99, 99, 99, 98, 100]))
+    toks = (toks + ["0"])[:cols]
+    rows.append(draw(st.sampled_from([",", ", ", " ,"])).join(toks))
+    if draw(st.booleans()):
+      rows.append(draw(st.sampled_from(["", "  ", "\t"])))
+  end = draw(st.sampled_from(["\n", "\r\n", "\r"]))
+  return end.join(rows) + draw(st.sampled_from(["", end]))
+
+
+def _outcome(path, fast):
+  try:
+    return "parsed", h36m.parse_text(path, fast=fast).tobytes()
+  except h36m.H36MFileError as e:
+    return "error", str(e)
+
+
+@settings(max_examples=150, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=_h36m_texts())
+def test_fast_parse_equals_the_line_by_line_parse(tmp_path, text):
+  """`parse_text`'s numpy path (`textparse.plain_table`) against its line-by-line path on
+  plain tables and on tables with the tokens either path could take differently: the same
+  array, or the same error (which only the line-by-line path raises)."""
+  p = tmp_path / "t.txt"
+  p.write_bytes(text.encode("utf-8"))
+  assert _outcome(p, True) == _outcome(p, False)
+
+
+def test_fast_parse_takes_plain_files_and_leaves_the_rest():
+  plain = "\n".join([_row(-0.25)] * 3) + "\n\n"
+  table = textparse.plain_table(plain, 99, ",")
+  assert table is not None and table.shape == (3, 99) and (table == -0.25).all()
+  for bad in ("nan", "1e7", "1_0", "", "0x1"):
+    text = plain.replace("-0.25", bad, 1)
+    assert textparse.plain_table(text, 99, ",") is None, bad
+  assert textparse.plain_table(plain, 98, ",") is None
+  assert textparse.plain_table("\n \n", 99, ",") is None
+
+
 def test_cache_roundtrips_bit_exactly_and_invalidates(tmp_path):
   p = tmp_path / "S1" / "walking_1.txt"
   rng = np.random.default_rng(0)
@@ -65,6 +121,16 @@ def test_srnn_indices_follow_martinez():
 def test_missing_dataset_dir_is_named(tmp_path):
   with pytest.raises(h36m.H36MFileError, match="dataset directory not found"):
     h36m.load_sequences(tmp_path / "nope", [5], ["walking"])
+
+
+@pytest.mark.data
+def test_fast_parse_equals_the_line_by_line_parse_on_real_files(h36m_root):
+  for name in ("S1/walking_1.txt", "S5/eating_2.txt", "S11/smoking_1.txt"):
+    text = (h36m_root / name).read_text()
+    assert textparse.plain_table(text, h36m.NUM_COLS, ",") is not None, name    # the fast path
+    fast, slow = h36m.parse_text(h36m_root / name), h36m.parse_text(h36m_root / name, fast=False)
+    assert fast.dtype == slow.dtype == np.float32
+    assert np.array_equal(fast.view(np.uint32), slow.view(np.uint32)), name
 
 
 @pytest.mark.data

@@ -18,7 +18,7 @@ import numpy as np
 from absl import logging
 
 from stylepred_jax.data.registry import register
-from stylepred_jax.data.textparse import MAX_ABS_VALUE, is_number, parse_floats
+from stylepred_jax.data.textparse import MAX_ABS_VALUE, is_number, parse_floats, plain_table
 from stylepred_jax.data.pipeline import MotionDataset, root_velocity
 from stylepred_jax.errors import ConfigError, DataFileError
 from stylepred_jax.layout import FrameLayout
@@ -51,8 +51,13 @@ class H36MFileError(DataFileError):
   """A missing or malformed Human3.6M file; the message names the file (and line)."""
 
 
-def parse_text(path: str | os.PathLike) -> np.ndarray:
-  """Read one `{action}_{sub}.txt` file into a (T, 99) float32 array at 50 Hz."""
+def parse_text(path: str | os.PathLike, fast: bool = True) -> np.ndarray:
+  """Read one `{action}_{sub}.txt` file into a (T, 99) float32 array at 50 Hz.
+
+  `fast`: a file of plain decimals is read by numpy (`textparse.plain_table`); any other,
+  and every file with `fast=False`, line by line, which names the line of a fault. Same
+  array either way.
+  """
   path = pathlib.Path(path)
   if not path.is_file():
     raise H36MFileError(f"{path}: file not found")
@@ -68,6 +73,9 @@ def parse_text(path: str | os.PathLike) -> np.ndarray:
     line = raw[:e.start].count(b"\n") + 1
     raise H36MFileError(f"{path}, line {line}: not ASCII text (byte {raw[e.start]:#04x} at "
                         f"offset {e.start})") from None
+  table = plain_table(text, NUM_COLS, ",") if fast else None
+  if table is not None:
+    return table.astype(np.float32)
   rows, linenos = [], []
   for lineno, line in enumerate(text.splitlines(), 1):
     line = line.strip()
