@@ -4,6 +4,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.spatial.transform import Rotation as R
 
+from numeric_text import numeric_rows
 from stylepred_jax.data import bvh, stylized
 
 GOOD = """HIERARCHY
@@ -80,6 +81,34 @@ def test_accepts_crlf_tabs_trailing_spaces(tmp_path):
 def test_rejects_broken_files_naming_file_and_line(tmp_path, mutate, match):
   with pytest.raises(bvh.BVHError, match=match):
     bvh.read(_bad(tmp_path, mutate(GOOD)))
+
+
+def _outcome(text, fast):
+  try:
+    m = bvh.parse(text, "x.bvh", fast=fast)
+    return "parsed", m.values.shape, m.values.tobytes()
+  except bvh.BVHError as e:
+    return "error", str(e)
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(rows=numeric_rows(12, (" ", "\t", "  ")))
+def test_fast_motion_block_equals_the_line_by_line_parse(rows):
+  """The motion block through numpy (`textparse.plain_table`) against the line-by-line
+  reader, on plain rows and rows with the tokens either could take differently: the same
+  values, or the same error (which only the line-by-line reader raises)."""
+  head = GOOD[:GOOD.index("Frames:")]
+  text = head + f"Frames: {len(rows)}\nFrame Time: 0.0333333\n" + "\n".join(rows) + "\n"
+  assert _outcome(text, True) == _outcome(text, False)
+
+
+@pytest.mark.data
+def test_fast_motion_block_equals_the_line_by_line_parse_on_real_files(stylized_root):
+  files = sorted(stylized_root.rglob("*.bvh"))
+  for path in files[::40]:
+    fast, slow = bvh.read(path), bvh.read(path, fast=False)
+    assert fast.values.dtype == slow.values.dtype == np.float64
+    assert np.array_equal(fast.values.view(np.uint64), slow.values.view(np.uint64)), path
 
 
 def test_missing_file_is_named(tmp_path):

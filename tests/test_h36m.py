@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+from numeric_text import numeric_rows
 from stylepred_jax.data import h36m, textparse
 
 PUBLISHED_ZERO_VELOCITY = {   # Martinez et al. 2017, Table 1 (docs/protocols.md)
@@ -38,25 +39,11 @@ def test_parse_reports_file_and_line(tmp_path):
     h36m.load_file(tmp_path / "S9" / "eating_2.txt")
 
 
-# Tokens the line-by-line reader refuses, or that sit at its edges (sanity bound, signs,
-# points), for the fast path's equality test below.
-_EDGE_TOKENS = ("", "1_0", "..", "1e", "-", "+", "+-1", "1 2", "nan", "inf", "1e999", "0x1",
-                "1.5.", ".e5", "1e+-5", "abc", "\u0661", "\t1", "1\t", " 1 ", "1.", ".5", "-.5",
-                "+0", "00012", "-0", "1E+2", "1e-3", "999999.9", "1000000", "-1e6", "2e6")
-
-
 @st.composite
 def _h36m_texts(draw):
   rows = []
-  for _ in range(draw(st.integers(0, 4))):
-    vals = draw(st.lists(st.floats(-2e3, 2e3, allow_nan=False), min_size=99, max_size=99))
-    fmt = draw(st.sampled_from(["{:.7f}", "{!r}", "{:e}", "{:g}", "{:+.3f}"]))
-    toks = [fmt.format(v) for v in vals]
-    for _ in range(draw(st.integers(0, 2))):
-      toks[draw(st.integers(0, 98))] = draw(st.sampled_from(_EDGE_TOKENS))
-    cols = draw(st.sampled_from([99, 99, 99, 98, 100]))
-    toks = (toks + ["0"])[:cols]
-    rows.append(draw(st.sampled_from([",", ", ", " ,"])).join(toks))
+  for row in draw(numeric_rows(99, (",", ", ", " ,"))):
+    rows.append(row)
     if draw(st.booleans()):
       rows.append(draw(st.sampled_from(["", "  ", "\t"])))
   end = draw(st.sampled_from(["\n", "\r\n", "\r"]))

@@ -17,7 +17,7 @@ import numpy as np
 
 from stylepred_jax import rotations
 from stylepred_jax.errors import DataFileError
-from stylepred_jax.data.textparse import MAX_ABS_VALUE, is_count, is_number, parse_floats
+from stylepred_jax.data.textparse import MAX_ABS_VALUE, is_count, is_number, parse_floats, plain_table
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -159,11 +159,12 @@ def bones(motion: BVHMotion, end_sites: bool = False, min_length: float = 1e-9
 # ---------------------------------------------------------------------------- reading
 
 class _Lines:
-  """Whitespace-split tokens of each non-empty line, with 1-based line numbers."""
+  """The non-empty lines with their 1-based line numbers; `next` gives a line's
+  whitespace-split tokens."""
 
   def __init__(self, text: str, path: str):
     self.path = path
-    self.items = [(i + 1, ln.split()) for i, ln in enumerate(text.splitlines()) if ln.strip()]
+    self.items = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip()]
     self.pos = 0
 
   def err(self, lineno: int | None, msg: str) -> BVHError:
@@ -174,9 +175,9 @@ class _Lines:
     if self.pos >= len(self.items):
       last = self.items[-1][0] if self.items else None
       raise self.err(last, f"unexpected end of file, expected {what}")
-    item = self.items[self.pos]
+    lineno, line = self.items[self.pos]
     self.pos += 1
-    return item
+    return lineno, line.split()
 
 
 def _floats(lines: _Lines, lineno: int, toks: Sequence[str], n: int, what: str) -> np.ndarray:
@@ -257,8 +258,10 @@ def _parse_joint(lines: _Lines, name: str, parent: int, m: dict, depth: int = 0)
       raise lines.err(ln, f"unexpected {key!r} in joint {name!r}")
 
 
-def parse(text: str, path: str = "<string>") -> BVHMotion:
-  """Parse BVH text; `path` only names the source in error messages."""
+def parse(text: str, path: str = "<string>", fast: bool = True) -> BVHMotion:
+  """Parse BVH text; `path` only names the source in error messages. `fast`: a motion block
+  of plain decimals is read by numpy (`textparse.plain_table`), any other block (and every
+  block with `fast=False`) line by line; the same values either way."""
   lines = _Lines(text.lstrip("\ufeff"), path)
   ln, toks = lines.next("HIERARCHY")
   if toks != ["HIERARCHY"]:
@@ -290,15 +293,18 @@ def parse(text: str, path: str = "<string>") -> BVHMotion:
   if len(rows) != num_frames:
     where = rows[-1][0] if rows else ln
     raise lines.err(where, f"'Frames: {num_frames}' but the file has {len(rows)} frame rows")
-  values = np.empty((num_frames, nch))
-  for i, (rl, rt) in enumerate(rows):
-    values[i] = _floats(lines, rl, rt, nch, f"frame {i + 1} ({nch} channels)")
+  values = plain_table("\n".join(line for _, line in rows), nch, None) if rows and fast else None
+  if values is None:
+    values = np.empty((num_frames, nch))
+    for i, (rl, line) in enumerate(rows):
+      values[i] = _floats(lines, rl, line.split(), nch, f"frame {i + 1} ({nch} channels)")
   return BVHMotion(joint_names=m["names"], parents=m["parents"], offsets=np.stack(m["offsets"]),
                    channels=m["channels"], end_sites=m["end_sites"], frame_time=frame_time,
                    values=values)
 
 
-def read(path: str | os.PathLike) -> BVHMotion:
+def read(path: str | os.PathLike, fast: bool = True) -> BVHMotion:
+  """`parse` of a BVH file (UTF-8 or ASCII, any line ends); errors name the file."""
   path = os.fspath(path)
   try:
     with open(path, "rb") as f:
@@ -316,7 +322,7 @@ def read(path: str | os.PathLike) -> BVHMotion:
   if "\x00" in text:
     raise BVHError(f"{path}, line {text[:text.index(chr(0))].count(chr(10)) + 1}: NUL byte "
                    f"(a binary or UTF-16 file?)")
-  return parse(text.replace("\r\n", "\n").replace("\r", "\n"), path)
+  return parse(text.replace("\r\n", "\n").replace("\r", "\n"), path, fast)
 
 
 # ---------------------------------------------------------------------------- writing
