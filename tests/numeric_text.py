@@ -7,7 +7,8 @@ from hypothesis import strategies as st
 # points, exponents, whitespace inside a field, non-ASCII digits).
 EDGE_TOKENS = ("", "1_0", "..", "1e", "-", "+", "+-1", "1 2", "nan", "inf", "1e999", "0x1",
                "1.5.", ".e5", "1e+-5", "abc", "\u0661", "\t1", "1\t", " 1 ", "1.", ".5", "-.5",
-               "+0", "00012", "-0", "1E+2", "1e-3", "999999.9", "1000000", "-1e6", "2e6")
+               "+0", "00012", "-0", "1E+2", "1e-3", "999999.9", "1000000", "-1e6", "2e6",
+               "e5", "5-", "1+1", "1.e5", "-0.e-0", "1..", ".-1")
 
 
 @st.composite
