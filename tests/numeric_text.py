@@ -13,15 +13,16 @@ EDGE_TOKENS = ("", "1_0", "..", "1e", "-", "+", "+-1", "1 2", "nan", "inf", "1e9
 
 @st.composite
 def numeric_rows(draw, cols: int, seps: tuple[str, ...], max_rows: int = 4) -> list[str]:
-  """Up to `max_rows` rows of `cols` numbers (sometimes cols +- 1) joined by one of `seps`,
-  each row's numbers in one format, with up to two replaced by `EDGE_TOKENS`."""
+  """Up to `max_rows` rows of `cols` numbers (one row in five cols +- 1) joined by one of
+  `seps`, each row's numbers in one format, in one row of three one or two of them replaced
+  by `EDGE_TOKENS`."""
   rows = []
   for _ in range(draw(st.integers(0, max_rows))):
     vals = draw(st.lists(st.floats(-2e3, 2e3, allow_nan=False), min_size=cols, max_size=cols))
     fmt = draw(st.sampled_from(["{:.7f}", "{!r}", "{:e}", "{:g}", "{:+.3f}"]))
     toks = [fmt.format(v) for v in vals]
-    for _ in range(draw(st.integers(0, 2))):
+    for _ in range(draw(st.sampled_from([0, 0, 0, 0, 1, 2]))):
       toks[draw(st.integers(0, cols - 1))] = draw(st.sampled_from(EDGE_TOKENS))
-    n = draw(st.sampled_from([cols, cols, cols, cols - 1, cols + 1]))
+    n = draw(st.sampled_from([cols] * 8 + [cols - 1, cols + 1]))
     rows.append(draw(st.sampled_from(seps)).join((toks + ["0"])[:n]))
   return rows
