@@ -238,27 +238,37 @@ def quat_slerp(q0: Array, q1: Array, t: Array) -> Array:
   return q / xp.linalg.norm(q, axis=-1, keepdims=True)
 
 
+def _norm(x: np.ndarray) -> np.ndarray:
+  """|x| over the last axis, kept: `np.linalg.norm(x, axis=-1, keepdims=True)`'s own
+  arithmetic without its per-call checks, the same bits."""
+  return np.sqrt(np.add.reduce(x * x, axis=-1, keepdims=True))
+
+
 def unwrap_expmap(r: np.ndarray) -> np.ndarray:
   """Make an exp-map track continuous along axis 0 (numpy, (T, ..., 3)).
 
   `r` and `r + 2 pi k r/|r|` are the same rotation; frame by frame, pick
   the k that lands closest to the previous frame, so a joint that keeps
   spinning gets a growing angle instead of a 2 pi jump (docs/data.md).
+  Each frame's angle and axis are computed for all frames at once (a frame
+  is read before it is replaced); the choice itself runs frame by frame.
   """
   r = np.array(r, dtype=np.float64, copy=True)
   two_pi = 2.0 * np.pi
+  thetas = _norm(r)
+  axes = r / np.maximum(thetas, 1e-12)
+  tiny = (thetas <= 1e-8).reshape(len(r), -1).any(1)
+  steps = np.array([-1.0, 0.0, 1.0]).reshape((3,) + (1,) * (r.ndim - 1))
   for t in range(1, len(r)):
-    prev, cur = r[t - 1], r[t]
-    theta = np.linalg.norm(cur, axis=-1, keepdims=True)
-    pn = np.linalg.norm(prev, axis=-1, keepdims=True)
-    axis = np.where(theta > 1e-8, cur / np.maximum(theta, 1e-12),
-                    prev / np.maximum(pn, 1e-12))
+    prev, cur, theta, axis = r[t - 1], r[t], thetas[t], axes[t]
+    if tiny[t]:                 # no axis of its own: keep the previous frame's
+      axis = np.where(theta > 1e-8, axis, prev / np.maximum(_norm(prev), 1e-12))
     proj = np.sum(prev * axis, axis=-1, keepdims=True)
     k0 = np.round((proj - theta) / two_pi)
-    best, best_d = cur, np.linalg.norm(cur - prev, axis=-1, keepdims=True)
-    for dk in (-1.0, 0.0, 1.0):
-      cand = (theta + two_pi * (k0 + dk)) * axis
-      d = np.linalg.norm(cand - prev, axis=-1, keepdims=True)
+    cands = (theta + two_pi * (k0 + steps)) * axis
+    dists = _norm(cands - prev)
+    best, best_d = cur, _norm(cur - prev)
+    for cand, d in zip(cands, dists):
       better = d < best_d - 1e-12
       best = np.where(better, cand, best)
       best_d = np.where(better, d, best_d)

@@ -121,3 +121,42 @@ def test_numpy_inputs_stay_float64_numpy():
   ang = np.random.default_rng(0).uniform(-1, 1, (50, 3))
   np.testing.assert_allclose(rt.euler_to_rotmat(ang, "ZXY"), R.from_euler("ZXY", ang).as_matrix(),
                              atol=1e-12)
+
+
+def _unwrap_plain(r):
+  """`rotations.unwrap_expmap` written frame by frame, as it was first: the reference for
+  the vectorised form (every quantity per frame, `np.linalg.norm`)."""
+  r = np.array(r, dtype=np.float64, copy=True)
+  for t in range(1, len(r)):
+    prev, cur = r[t - 1], r[t]
+    theta = np.linalg.norm(cur, axis=-1, keepdims=True)
+    pn = np.linalg.norm(prev, axis=-1, keepdims=True)
+    axis = np.where(theta > 1e-8, cur / np.maximum(theta, 1e-12), prev / np.maximum(pn, 1e-12))
+    k0 = np.round((np.sum(prev * axis, axis=-1, keepdims=True) - theta) / (2.0 * np.pi))
+    best, best_d = cur, np.linalg.norm(cur - prev, axis=-1, keepdims=True)
+    for dk in (-1.0, 0.0, 1.0):
+      cand = (theta + 2.0 * np.pi * (k0 + dk)) * axis
+      d = np.linalg.norm(cand - prev, axis=-1, keepdims=True)
+      better = d < best_d - 1e-12
+      best, best_d = np.where(better, cand, best), np.where(better, d, best_d)
+    r[t] = best
+  return r
+
+
+@pytest.mark.parametrize("shape", [(60, 3), (60, 5, 3), (40, 2, 4, 3)])
+def test_unwrap_expmap_equals_the_frame_by_frame_form(shape):
+  """Spinning joints (angles past pi, wrapped as `quat_to_expmap` gives them), zero and tiny
+  angles, and noise: the same bits as the reference, and continuous where it wraps."""
+  rng = np.random.default_rng(len(shape))
+  t = np.arange(shape[0], dtype=np.float64)
+  axis = rng.normal(size=shape[1:])
+  axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+  spin = rng.uniform(0.1, 0.5, shape[1:-1] + (1,)) * t.reshape((-1,) + (1,) * (len(shape) - 1))
+  quats = rt.expmap_to_quat(spin * axis + 0.02 * rng.normal(size=shape))
+  r = rt.quat_to_expmap(quats)
+  r[5] = 0.0
+  r[9] *= 1e-10
+  got = rt.unwrap_expmap(r)
+  assert np.array_equal(got.view(np.uint64), _unwrap_plain(r).view(np.uint64))
+  assert np.abs(got - r).max() > 1.0                            # it did unwrap
+  assert np.linalg.norm(np.diff(got[10:], axis=0), axis=-1).max() < 1.0
