@@ -118,7 +118,9 @@ def _run_budget(cfg, sub: str, res: dict, wall: float) -> dict:
   return {"steps": int(t.num_steps), "batch": int(t.batch_size), "unroll": int(t.unroll),
           "frames": int(t.num_steps) * int(t.batch_size) * int(t.unroll),
           "train_seconds": tt["seconds"], "checkpoint": res["checkpoint"],
-          "wall_seconds_this_call": wall}
+          "wall_seconds_this_call": wall,
+          # Older records name the machine only (before 2026-12-22).
+          "numerics": tt.get("numerics") or ([tt["machine"]] if "machine" in tt else [])}
 
 
 def _collect(methods, runs, results):
@@ -255,8 +257,25 @@ def compare_markdown(out: dict) -> str:
         lines.append(f"| {out['display'].get(name, name)} | {b['steps']} | {b['batch']} | {b['unroll']} "
                      f"| {b['frames']} | {len(bs)} | "
                      f"{np.mean([x['train_seconds'] for x in bs]) / 60:.1f} min |")
-    lines.append("")
+    lines += ["", *_numerics_lines(out), ""]
   return "\n".join(lines)
+
+
+def _numerics_lines(out: dict) -> list[str]:
+  """Which machine, jax and XLA flags trained which runs (`host.numerics()`): a re-run gives
+  the same bits only under the same ones."""
+  where: dict[str, list[str]] = {}
+  for name, by_seed in out["budget"].items():
+    for seed, b in by_seed.items():
+      for n in b.get("numerics") or ([] if not b.get("frames") else ["not recorded"]):
+        where.setdefault(n, []).append(f"{out['display'].get(name, name)} {seed}")
+  if not where:
+    return []
+  lines = ["Trained under (machine; jax; XLA flags). A re-run reproduces these numbers bit for bit "
+           "only under the same; elsewhere it is one more training seed (docs/results.md):", ""]
+  for n, who in where.items():
+    lines.append(f"- `{n}`: " + ("every trained run" if len(where) == 1 else ", ".join(who)))
+  return lines
 
 
 def compare_csv(out: dict) -> str:

@@ -52,6 +52,16 @@ def machine() -> str:
   return desc + (f", {' / '.join(sorted(models))}" if models else "")
 
 
+def numerics() -> str:
+  """What a run's float rounding depends on, beside its code and config: `machine()`, the jax
+  and jaxlib versions and `XLA_FLAGS` (read when the backend starts; `fuse_multi_output`
+  sets it). A re-run gives the same bits only where this string is the same
+  (docs/results.md, "How a number here is made"); `train_time.json` and compare.md record it."""
+  import jaxlib
+  flags = os.environ.get("XLA_FLAGS", "").strip() or "none"
+  return f"{machine()}; jax {jax.__version__}, jaxlib {jaxlib.__version__}; XLA_FLAGS {flags}"
+
+
 def _glibc():
   if not sys.platform.startswith("linux"):
     return None

@@ -131,7 +131,9 @@ class Timing:
     return (done - self.start) / max(time.time() - self.t0, 1e-9)
 
   def record(self, workdir: str, steps: int) -> None:
-    """WORKDIR/train_time.json: wall seconds and steps of training, summed over resumes."""
+    """WORKDIR/train_time.json: wall seconds and steps of training, summed over resumes;
+    `machine`, this process's; `numerics`, every distinct `host.numerics()` the run's
+    processes trained under, in order (one entry unless a resume ran elsewhere)."""
     path = os.path.join(workdir, "train_time.json")
     rec = {"seconds": 0.0, "steps": 0}
     if os.path.exists(path):
@@ -139,9 +141,12 @@ class Timing:
         rec = io_util.read_json(path)
       except ValueError:
         pass
+    seen = list(rec.get("numerics", []))
+    if host.numerics() not in seen:
+      seen.append(host.numerics())
     rec = {"seconds": float(rec["seconds"]) + time.time() - self.t0,
            "steps": int(rec["steps"]) + steps,
-           "machine": host.machine()}
+           "machine": host.machine(), "numerics": seen}
     io_util.atomic_write_json(path, rec)
 
 

@@ -74,6 +74,17 @@ def test_machine_names_platform_cpus_and_model():
       assert model in desc
 
 
+def test_numerics_names_machine_versions_and_flags(monkeypatch):
+  """`host.numerics()`, what a run's rounding depends on beside code and config."""
+  import jaxlib
+  monkeypatch.setenv("XLA_FLAGS", "--xla_backend_extra_options=opt_a")
+  s = host.numerics()
+  assert s == (f"{host.machine()}; jax {jax.__version__}, jaxlib {jaxlib.__version__}; "
+               f"XLA_FLAGS --xla_backend_extra_options=opt_a")
+  monkeypatch.delenv("XLA_FLAGS")
+  assert host.numerics().endswith("; XLA_FLAGS none")
+
+
 # Adam's update of one leaf: three loops over the same inputs, one with multi-output fusion.
 _MOF_PROGRAM = textwrap.dedent("""
   import json, os, sys

@@ -102,6 +102,17 @@ def test_timing_record_sums_over_resumes(tmp_path):
   rec = json.loads((tmp_path / "train_time.json").read_text())
   assert rec["steps"] == 15 and rec["seconds"] >= 0
   assert rec["machine"] == host.machine()          # platform, devices, CPUs and CPU model
+  assert rec["numerics"] == [host.numerics()]       # one entry for both processes
+
+
+def test_timing_record_keeps_every_setting_a_run_trained_under(tmp_path, monkeypatch):
+  loop.Timing(0).record(str(tmp_path), 10)
+  monkeypatch.setattr(host, "numerics", lambda: "elsewhere; jax 0; XLA_FLAGS none")
+  loop.Timing(10).record(str(tmp_path), 5)
+  loop.Timing(15).record(str(tmp_path), 5)
+  rec = json.loads((tmp_path / "train_time.json").read_text())
+  assert rec["steps"] == 20
+  assert rec["numerics"][1:] == ["elsewhere; jax 0; XLA_FLAGS none"] and len(rec["numerics"]) == 2
 
 
 def test_metrics_log_drops_records_after_the_resume_step(tmp_path):

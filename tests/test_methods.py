@@ -73,6 +73,25 @@ def test_compare_writes_tables_and_paired_differences(smoke, tmp_path):
   b = saved["budget"]["stylepred"]["seed0"]
   assert b["frames"] == 8 * 3 * 4 and b["steps"] == 4
   assert out["budget"]["zero_velocity"]["seed0"]["frames"] == 0
+  from stylepred_jax import host
+  assert b["numerics"] == [host.numerics()]
+  assert f"- `{host.numerics()}`: every trained run" in md
+
+
+def test_compare_names_where_each_run_was_trained():
+  """compare.md lists each distinct machine / jax / XLA-flag setting with the runs it
+  trained; a record from before `numerics` existed counts by its machine."""
+  from stylepred_jax.compare import _numerics_lines
+  out = {"display": {"a": "A"}, "budget": {
+      "a": {"seed0": {"frames": 8, "numerics": ["m1; jax 1; XLA_FLAGS none"]},
+            "seed1": {"frames": 8, "numerics": ["m1; jax 1; XLA_FLAGS none", "m2; jax 1; XLA_FLAGS none"]},
+            "seed2": {"frames": 8, "numerics": []}},
+      "zero_velocity": {"seed0": {"frames": 0}}}}
+  lines = _numerics_lines(out)
+  assert lines[2:] == ["- `m1; jax 1; XLA_FLAGS none`: A seed0, A seed1",
+                       "- `m2; jax 1; XLA_FLAGS none`: A seed1",
+                       "- `not recorded`: A seed2"]
+  assert _numerics_lines({"display": {}, "budget": {"zero_velocity": {"seed0": {"frames": 0}}}}) == []
 
 
 def test_compare_over_seeds(smoke, tmp_path):
