@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import re
 import sys
 
 import jax
@@ -40,16 +41,51 @@ _EXTRA = "--xla_backend_extra_options="
 
 def machine() -> str:
   """What the timings ran on: JAX's platform and device count, the host's CPU count and, on
-  Linux, the CPU model (e.g. "cpu x1, 2 cpus, AMD EPYC"). Speed factors against the floor
-  depend on it: the ratio of a machine's matmul rate to its memory bandwidth sets how much
-  the non-product work weighs (docs/performance.md, twelfth round)."""
+  Linux, the CPU model with its family, model number and vector instruction sets
+  (`cpu_features`; e.g. "cpu x1, 2 cpus, AMD EPYC (family 23 model 1; avx avx2 f16c fma)").
+  Speed factors against the floor depend on it: the ratio of a machine's matmul rate to its
+  memory bandwidth sets how much the non-product work weighs (docs/performance.md, twelfth
+  round)."""
   desc = f"{jax.devices()[0].platform} x{jax.device_count()}, {os.cpu_count()} cpus"
   try:
     with open("/proc/cpuinfo") as f:
-      models = {line.split(":", 1)[1].strip() for line in f if line.startswith("model name")}
+      text = f.read()
   except OSError:
-    models = set()
-  return desc + (f", {' / '.join(sorted(models))}" if models else "")
+    return desc
+  models = {line.split(":", 1)[1].strip() for line in text.splitlines()
+            if line.startswith("model name")}
+  feats = cpu_features(text)
+  return (desc + (f", {' / '.join(sorted(models))}" if models else "")
+          + (f" ({feats})" if feats else ""))
+
+
+# Instruction-set flags XLA:CPU's code generator can target: x86's vector and FMA
+# extensions ("flags"), Arm's SIMD, scalable vectors and matrix extensions ("Features"). A
+# model name alone ("AMD EPYC") covers CPUs with and without some of them.
+_VECTOR_FLAGS = {"flags": re.compile(r"avx\w*|fma\w*|f16c|amx\w*"),
+                 "Features": re.compile(r"asimd\w*|sve\w*|sme\w*|bf16|i8mm")}
+
+
+def cpu_features(cpuinfo: str) -> str:
+  """The first CPU of a /proc/cpuinfo text: "family F model M; " (x86) and its vector
+  instruction sets, sorted ("" when it names none). XLA:CPU compiles for the host's
+  instruction sets, so they change a run's bits, not only its speed: on an AVX2 machine,
+  capping them at AVX (`--xla_cpu_max_isa=AVX`, no FMA) changes the bits of a product and
+  of tanh, exp and sigmoid (docs/results.md, "How a number here is made")."""
+  fields: dict[str, str] = {}
+  for line in cpuinfo.splitlines():
+    if not line.strip():
+      if fields:
+        break                             # the first processor's block only
+      continue
+    key, sep, value = line.partition(":")
+    if sep:
+      fields.setdefault(key.strip(), value.strip())
+  vec = " ".join(sorted({f for key, pat in _VECTOR_FLAGS.items()
+                         for f in fields.get(key, "").split() if pat.fullmatch(f)}))
+  where = (f"family {fields['cpu family']} model {fields['model']}"
+           if "cpu family" in fields and "model" in fields else "")
+  return "; ".join(x for x in (where, vec) if x)
 
 
 def numerics() -> str:

@@ -74,6 +74,39 @@ def test_machine_names_platform_cpus_and_model():
       assert model in desc
 
 
+_ZEN1 = """processor\t: 0
+vendor_id\t: AuthenticAMD
+cpu family\t: 23
+model\t\t: 1
+model name\t: AMD EPYC
+flags\t\t: fpu sse sse2 ssse3 fma sse4_2 avx f16c bmi1 avx2 smep bmi2 smap sha_ni
+
+processor\t: 1
+cpu family\t: 25
+model\t\t: 17
+flags\t\t: avx avx2 avx512f
+"""
+_SKYLAKE_X = ("cpu family\t: 6\nmodel\t\t: 85\nmodel name\t: Intel Xeon\n"
+              "flags\t\t: sse4_2 avx avx2 fma avx512f avx512dq avx512bw avx512vl avx512_vnni\n")
+_NEOVERSE = "processor\t: 0\nBogoMIPS\t: 50.00\nFeatures\t: fp asimd aes sve sve2 i8mm bf16 cpuid\n"
+
+
+def test_cpu_features_read_family_model_and_vector_sets():
+  """`host.cpu_features`: the first processor's family, model and vector instruction sets,
+  which a model name like "AMD EPYC" does not tell apart (AVX2 and AVX-512 machines)."""
+  assert host.cpu_features(_ZEN1) == "family 23 model 1; avx avx2 f16c fma"
+  assert host.cpu_features(_SKYLAKE_X) == (
+      "family 6 model 85; avx avx2 avx512_vnni avx512bw avx512dq avx512f avx512vl fma")
+  assert host.cpu_features(_NEOVERSE) == "asimd bf16 i8mm sve sve2"
+  assert host.cpu_features("") == ""
+  if sys.platform.startswith("linux") and os.path.exists("/proc/cpuinfo"):
+    with open("/proc/cpuinfo") as f:
+      feats = host.cpu_features(f.read())
+    assert feats in host.machine()
+    if feats:
+      assert host.machine().endswith(f" ({feats})")
+
+
 def test_numerics_names_machine_versions_and_flags(monkeypatch):
   """`host.numerics()`, what a run's rounding depends on beside code and config."""
   import jaxlib
