@@ -10,6 +10,11 @@ jax.config.update("jax_platforms", "cpu")
 # test starts JAX's backend first; subprocesses inherit the flag.
 from stylepred_jax import host  # noqa: E402
 host.fuse_multi_output()
+# Every test process compiles through the persistent compilation cache the experiment mains
+# use (its default folder, `experiment.enable_compile_cache`): a program that two test files,
+# or a test and the subprocesses it starts, build alike compiles once per machine.
+from stylepred_jax import experiment  # noqa: E402
+experiment.enable_compile_cache({})
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # tests/mutants.py
