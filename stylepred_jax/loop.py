@@ -141,9 +141,9 @@ class Timing:
         rec = io_util.read_json(path)
       except ValueError:
         pass
-    seen = list(rec.get("numerics", []))
-    if host.numerics() not in seen:
-      seen.append(host.numerics())
+    here, seen = host.numerics(), list(rec.get("numerics", []))
+    if here not in seen:
+      seen.append(here)
     rec = {"seconds": float(rec["seconds"]) + time.time() - self.t0,
            "steps": int(rec["steps"]) + steps,
            "machine": host.machine(), "numerics": seen}
