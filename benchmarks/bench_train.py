@@ -60,7 +60,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from stylepred_jax import host  # noqa: E402
+from stylepred_jax import host, io_util  # noqa: E402
 from stylepred_jax.configs import base as base_config  # noqa: E402
 from stylepred_jax.layout import paper_layout  # noqa: E402
 from stylepred_jax.models import build_model, kernels  # noqa: E402
@@ -177,6 +177,13 @@ def median_interval(values: list[float], draws: int = 4000) -> tuple[float, floa
   idx = np.random.default_rng(0).integers(0, len(v), (draws, len(v)))
   meds = np.median(v[idx], axis=1)
   return float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
+
+
+def _record(seconds: float, floors: list[float], factors: list[list[float]]) -> dict:
+  """A `paired_rounds` result as `--record` writes it: the median ms, the median floors (ms),
+  every round's factors against each floor, and the bootstrap interval of the N-frame median."""
+  return {"ms": seconds * 1e3, "floors_ms": [f * 1e3 for f in floors], "factors": factors,
+          "interval": list(median_interval([r[0] for r in factors]))}
 
 
 class PaperTrainSetup(NamedTuple):
@@ -381,6 +388,8 @@ def main():
   ap.add_argument("--skip_rnn", action="store_true", help="no lines for the RNN baselines")
   ap.add_argument("--no_transposed_floor", action="store_true",
                   help="price each product at its own operand layouts only (the floor before the ninth round)")
+  ap.add_argument("--record", default=None,
+                  help="also write the run's numbers as JSON here (benchmarks/pool_bench.py pools runs)")
   ap.add_argument("--loop_steps", type=int, default=200, help="steps of each loop measurement (0: skip)")
   args = ap.parse_args()
   # As the experiment mains run (config.reuse_host_memory), before any JAX computation.
@@ -455,33 +464,47 @@ def main():
             f"median {lo:.2f}-{hi:.2f}x; per round vs the 1-frame floor: "
             f"{' '.join(f'{r[1]:.2f}' for r in fac)})")
 
-  print(f"device: {host.machine()}  jax {jax.__version__}  "
-        f"kernels={args.kernels}{' no_cache' if args.no_cache else ''}"
-        f"{' no_pipeline' if args.no_pipeline else ''}{' no_defer' if args.no_defer else ''}"
-        f"{' no_transposed_floor' if args.no_transposed_floor else ''}  "
-        f"host memory reused: {all(hostmem.values()) if hostmem else False}  "
-        f"multi-output fusion: {mof}")
-  print(f"model: paper size, lstm_hidden={h}, {nparams / 1e6:.2f} M params, frame 81-D (25 joints), N={n}")
-  print("floors: N frames encoded / 1 frame / 1 frame with the products at the shapes run")
-  print(f"train  : batch {tb}, K={k}: {1 / dt_train:.2f} steps/s ({dt_train * 1e3:.1f} ms/step); "
-        f"{factors(fl_train, fac_train)}; compiled temp {train_mem:.0f} MiB; "
-        f"{faults['train']:.0f} page faults/step")
-  print(f"rollout: batch {rb} x {args.horizon} steps: {dt_roll * 1e3:.0f} ms, "
-        f"{rb * args.horizon / dt_roll:.0f} sequence-steps/s; {factors(fl_roll, fac_roll)}; "
-        f"compiled temp {roll_mem:.0f} MiB; {faults['rollout']:.0f} page faults/call")
+  lines: list[str] = []
+
+  def emit(line: str) -> None:
+    print(line, flush=True)
+    lines.append(line)
+
+  emit(f"device: {host.machine()}  jax {jax.__version__}  "
+       f"kernels={args.kernels}{' no_cache' if args.no_cache else ''}"
+       f"{' no_pipeline' if args.no_pipeline else ''}{' no_defer' if args.no_defer else ''}"
+       f"{' no_transposed_floor' if args.no_transposed_floor else ''}  "
+       f"host memory reused: {all(hostmem.values()) if hostmem else False}  "
+       f"multi-output fusion: {mof}")
+  emit(f"model: paper size, lstm_hidden={h}, {nparams / 1e6:.2f} M params, frame 81-D (25 joints), N={n}")
+  emit("floors: N frames encoded / 1 frame / 1 frame with the products at the shapes run")
+  emit(f"train  : batch {tb}, K={k}: {1 / dt_train:.2f} steps/s ({dt_train * 1e3:.1f} ms/step); "
+       f"{factors(fl_train, fac_train)}; compiled temp {train_mem:.0f} MiB; "
+       f"{faults['train']:.0f} page faults/step")
+  emit(f"rollout: batch {rb} x {args.horizon} steps: {dt_roll * 1e3:.0f} ms, "
+       f"{rb * args.horizon / dt_roll:.0f} sequence-steps/s; {factors(fl_roll, fac_roll)}; "
+       f"compiled temp {roll_mem:.0f} MiB; {faults['rollout']:.0f} page faults/call")
+  gemm = {}
   for shape in ((tb, h, 4 * h), (tb, 4 * h, h), (h, tb, 4 * h), (rb, h, 4 * h)):
-    print(f"matmul : {shape[0]}x{shape[1]}x{shape[2]}: "
-          f"{2 * shape[0] * shape[1] * shape[2] / matmul_seconds(*shape) / 1e9:.0f} GFLOP/s")
+    gemm["x".join(map(str, shape))] = 2 * shape[0] * shape[1] * shape[2] / matmul_seconds(*shape) / 1e9
+    emit(f"matmul : {shape[0]}x{shape[1]}x{shape[2]}: {gemm['x'.join(map(str, shape))]:.0f} GFLOP/s")
   if not args.skip_main_job:
-    print(bench_main_job(max(5, args.steps)))
+    emit(bench_main_job(max(5, args.steps)))
   if not args.skip_rnn:
     for name in ("seq2seq", "tprnn"):
       for hidden in (256, 1024):
-        print(bench_rnn(name, hidden, 16, 50, 25, max(3, args.steps // 2)))
+        emit(bench_rnn(name, hidden, 16, 50, 25, max(3, args.steps // 2)))
   if args.loop_steps:
-    print(bench_loop(None, args.loop_steps))
-    print(bench_loop(args.lstm_hidden, max(40, args.loop_steps // 5)))
-  print(f"peak RSS: {rss:.0f} MiB")
+    emit(bench_loop(None, args.loop_steps))
+    emit(bench_loop(args.lstm_hidden, max(40, args.loop_steps // 5)))
+  emit(f"peak RSS: {rss:.0f} MiB")
+  if args.record:
+    io_util.atomic_write_json(args.record, {
+        "machine": host.machine(), "numerics": host.numerics(), "jax": jax.__version__,
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "args": vars(args),
+        "floors": ["N frames", "1 frame", "shapes run"],
+        "train": _record(dt_train, fl_train, fac_train), "rollout": _record(dt_roll, fl_roll, fac_roll),
+        "gemm_gflops": gemm, "lines": lines})
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
-"""The benchmarks' pure parts: `bench_train.py`'s interval of a median over paired rounds and
-`profile_train.py`'s trace arithmetic."""
+"""The benchmarks' pure parts: `bench_train.py`'s interval of a median over paired rounds,
+`pool_bench.py`'s reading and pooling of runs, and `profile_train.py`'s trace arithmetic."""
 import importlib.util
 import pathlib
 
@@ -19,6 +19,7 @@ def _load(name: str):
 
 bench = _load("bench_train")
 prof = _load("profile_train")
+pool = _load("pool_bench")
 
 # The 15 per-round factors (against the 1-frame floor) of one quiet run (docs/performance.md,
 # fourteenth round).
@@ -39,6 +40,67 @@ def test_median_interval_narrows_with_more_rounds_of_the_same_spread():
   narrow = bench.median_interval(ROUNDS * 3)
   assert narrow[1] - narrow[0] < wide[1] - wide[0]
   assert bench.median_interval([1.25] * 7) == (1.25, 1.25)
+
+
+# A run's first lines as bench_train.py prints them (the Zen 1 of docs/performance.md's
+# twenty-fourth round; the per-round list shortened).
+LOG = """device: cpu x1, 2 cpus, AMD EPYC (family 23 model 1; avx avx2 f16c fma)  jax 0.10.2  kernels=fast
+model: paper size, lstm_hidden=1024, 11.00 M params, frame 81-D (25 joints), N=5
+train  : batch 32, K=10: 1.50 steps/s (664.9 ms/step); floor 544 / 535 / 494 ms: 1.20x / 1.22x / \
+1.29x the floor (medians of 15 paired rounds; 95 % bootstrap interval of the N-frame median \
+1.17-1.27x; per round vs the 1-frame floor: 1.22 1.25); compiled temp 122 MiB; 0 page faults/step
+rollout: batch 256 x 25 steps: 3532 ms, 1812 sequence-steps/s; floor 2978 / 2923 / 2939 ms: \
+1.16x / 1.19x / 1.24x the floor (medians of 15 paired rounds; 95 % bootstrap interval of the \
+N-frame median 1.15-1.23x; per round vs the 1-frame floor: 1.17 1.18); compiled temp 123 MiB
+"""
+
+
+def test_t975_is_scipys_student_t_quantile():
+  for df in range(1, 31):
+    assert pool.t975(df) == pytest.approx(stats.t.ppf(0.975, df), abs=6e-4)
+  assert pool.t975(200) == 1.96
+  with pytest.raises(ValueError, match="df >= 1"):
+    pool.t975(0)
+
+
+def test_pool_reads_the_medians_and_intervals_of_a_bench_log():
+  run = pool.parse_log(LOG, "train", "a.log")
+  assert run.machine == "cpu x1, 2 cpus, AMD EPYC (family 23 model 1; avx avx2 f16c fma)"
+  assert (run.ms, run.factor, run.rounds, run.interval) == (664.9, 1.20, 15, (1.17, 1.27))
+  roll = pool.parse_log(LOG, "rollout", "a.log")
+  assert (roll.ms, roll.factor, roll.interval) == (3532.0, 1.16, (1.15, 1.23))
+  with pytest.raises(ValueError, match="b.log: no 'device"):
+    pool.parse_log(LOG.split("\n", 1)[1], "train", "b.log")
+  with pytest.raises(ValueError, match="c.log: no 'train' line"):
+    pool.parse_log(LOG.split("train  :")[0], "train", "c.log")
+
+
+def test_pool_reads_a_record_as_bench_train_writes_it(tmp_path):
+  rec = {"machine": "m", "train": bench._record(0.6, [0.5, 0.49, 0.45],
+                                                [[r, r * 1.02, r * 1.1] for r in ROUNDS])}
+  path = tmp_path / "r.json"
+  path.write_text(__import__("json").dumps(rec))
+  run = pool.read_run(str(path), "train")
+  assert run.factor == np.median(ROUNDS) and run.rounds == 15 and run.ms == pytest.approx(600.0)
+  assert run.interval == pytest.approx(bench.median_interval(ROUNDS))
+  with pytest.raises(ValueError, match="r.json: not a bench_train.py --record file with a 'rollout'"):
+    pool.read_run(str(path), "rollout")
+  (tmp_path / "bad.json").write_text('{"machine": \n ]')
+  with pytest.raises(ValueError, match="bad.json: line 2: not valid JSON"):
+    pool.read_run(str(tmp_path / "bad.json"), "train")
+
+
+def test_the_interval_over_runs_is_the_student_t_interval_of_their_mean():
+  runs = [1.31, 1.28, 1.36, 1.31, 1.29]
+  mean, lo, hi = pool.run_interval(runs)
+  ref = stats.t.interval(0.95, len(runs) - 1, loc=np.mean(runs), scale=stats.sem(runs))
+  assert mean == pytest.approx(np.mean(runs)) and (lo, hi) == pytest.approx(ref, abs=1e-3)
+  with pytest.raises(ValueError, match="two or more runs"):
+    pool.run_interval([1.2])
+  lines = pool.summary([pool.parse_log(LOG, "train", "a.log"),
+                        pool.parse_log(LOG.replace("1.20x /", "1.29x /"), "train", "b.log")],
+                       "train", 1.3)
+  assert "2 of 2 runs at or under 1.30x" in lines[-1] and "upper end above it" in lines[-1]
 
 
 def test_occupancy_counts_running_ops_and_products_over_the_span():
