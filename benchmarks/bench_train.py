@@ -2,7 +2,7 @@
 
   python benchmarks/bench_train.py [--steps 20] [--rounds 15] [--kernels fast|plain] [--unroll 10]
       [--no_pipeline] [--no_defer] [--no_reuse_host_memory] [--no_multi_output_fusion]
-      [--no_transposed_floor]
+      [--no_transposed_floor] [--record RUN.json]
 
 Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
 81-D Xia frame (25 joints), random frames. Prints, for the train step (batch
@@ -41,6 +41,12 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
   * `loop: A steps/s vs bare step B steps/s (P% of the bare step)`: the training loop
     (`experiment.train`, logging and checkpoints at their defaults) against its jitted
     step in a tight loop, for the main job and for its paper-size model (`--loop_steps`).
+
+`--record RUN.json` also writes the run's numbers (every round's factors, the intervals, the
+GEMM rates, `host.numerics()`, the printed lines) atomically as JSON. One run's interval covers
+its own rounds, not the machine's drift between runs, which moved a run's median by more than
+that interval's width (docs/performance.md, fourteenth and twenty-fourth rounds); pool several
+runs with `python benchmarks/pool_bench.py RUN ...` for an interval over runs.
 
 FLOPs are analytic: XLA's cost analysis counts a scan body once.
 """
