@@ -43,7 +43,7 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
     step in a tight loop, for the main job and for its paper-size model (`--loop_steps`).
 
 `--record RUN.json` also writes the run's numbers (every round's factors, the intervals, the
-GEMM rates, `host.numerics()`, the printed lines) atomically as JSON. One run's interval covers
+GEMM rates, `host.numerics()`, the checkout's commit, the printed lines) atomically as JSON. One run's interval covers
 its own rounds, not the machine's drift between runs, which moved a run's median by more than
 that interval's width (docs/performance.md, fourteenth and twenty-fourth rounds); pool several
 runs with `python benchmarks/pool_bench.py RUN ...` for an interval over runs.
@@ -183,6 +183,20 @@ def median_interval(values: list[float], draws: int = 4000) -> tuple[float, floa
   idx = np.random.default_rng(0).integers(0, len(v), (draws, len(v)))
   meds = np.median(v[idx], axis=1)
   return float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
+
+
+def _commit() -> str | None:
+  """This checkout's commit ("<hash>+" with uncommitted changes), None outside a git checkout."""
+  import subprocess
+  root = Path(__file__).resolve().parents[1]
+  try:
+    head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], check=True,
+                          capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                           check=True, capture_output=True, text=True).stdout.strip()
+  except (OSError, subprocess.CalledProcessError):
+    return None
+  return head + ("+" if dirty else "")
 
 
 def _record(seconds: float, floors: list[float], factors: list[list[float]]) -> dict:
@@ -507,6 +521,7 @@ def main():
   if args.record:
     io_util.atomic_write_json(args.record, {
         "machine": host.machine(), "numerics": host.numerics(), "jax": jax.__version__,
+        "commit": _commit(),
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "args": vars(args),
         "floors": ["N frames", "1 frame", "shapes run"],
         "train": _record(dt_train, fl_train, fac_train), "rollout": _record(dt_roll, fl_roll, fac_roll),

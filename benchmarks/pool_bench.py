@@ -5,7 +5,8 @@
 Each RUN is a `bench_train.py --record` JSON file or a saved text log of its output (the
 `device:` line and the `train  :` / `rollout:` lines; a log gives each run's medians, a record
 its rounds too). Runs are grouped by the machine their `device:` line names
-(`host.machine()`), and for each machine the tool prints every run's factor against the
+(`host.machine()`; a record also names its commit, which the run's line shows: pool runs
+of the same step code), and for each machine the tool prints every run's factor against the
 N-frame floor with its own interval, then the runs together:
 
   * the mean of the runs' medians with a Student-t 95 % interval over runs. The runs are the
@@ -51,6 +52,7 @@ class Run(NamedTuple):
   factor: float             # the run's median factor against the N-frame floor
   rounds: int
   interval: tuple[float, float]
+  commit: str | None = None  # the checkout a record was made from (a text log does not say)
 
 
 def t975(df: int) -> float:
@@ -80,7 +82,7 @@ def parse_record(rec: dict, work: str, source: str = "<record>") -> Run:
     w = rec[work]
     factors = [float(r[0]) for r in w["factors"]]
     return Run(source, str(rec["machine"]), float(w["ms"]), statistics.median(factors),
-               len(factors), (float(w["interval"][0]), float(w["interval"][1])))
+               len(factors), (float(w["interval"][0]), float(w["interval"][1])), rec.get("commit"))
   except (KeyError, IndexError, TypeError, ValueError) as e:
     raise ValueError(f"{source}: not a bench_train.py --record file with a {work!r} entry "
                      f"({type(e).__name__}: {e})") from None
@@ -113,8 +115,9 @@ def summary(runs: list[Run], work: str, target: float) -> list[str]:
   """The printed lines for runs of one machine."""
   out = [f"machine: {runs[0].machine}"]
   for k, r in enumerate(runs, 1):
-    out.append(f"  run {k} ({r.source}): {work} {r.ms:.1f} ms, {r.factor:.2f}x the N-frame floor "
-               f"(its {r.rounds} rounds: {r.interval[0]:.2f}-{r.interval[1]:.2f}x)")
+    out.append(f"  run {k} ({r.source}{', ' + r.commit if r.commit else ''}): {work} {r.ms:.1f} ms, "
+               f"{r.factor:.2f}x the N-frame floor (its {r.rounds} rounds: "
+               f"{r.interval[0]:.2f}-{r.interval[1]:.2f}x)")
   under = sum(r.factor <= target for r in runs)
   if len(runs) < 2:
     out.append(f"  one run: {under} of 1 at or under {target:.2f}x; no interval over runs")

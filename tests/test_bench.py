@@ -76,13 +76,14 @@ def test_pool_reads_the_medians_and_intervals_of_a_bench_log():
 
 
 def test_pool_reads_a_record_as_bench_train_writes_it(tmp_path):
-  rec = {"machine": "m", "train": bench._record(0.6, [0.5, 0.49, 0.45],
+  rec = {"machine": "m", "commit": "abc1234", "train": bench._record(0.6, [0.5, 0.49, 0.45],
                                                 [[r, r * 1.02, r * 1.1] for r in ROUNDS])}
   path = tmp_path / "r.json"
   path.write_text(__import__("json").dumps(rec))
   run = pool.read_run(str(path), "train")
   assert run.factor == np.median(ROUNDS) and run.rounds == 15 and run.ms == pytest.approx(600.0)
   assert run.interval == pytest.approx(bench.median_interval(ROUNDS))
+  assert run.commit == "abc1234" and "(" + str(path) + ", abc1234)" in pool.summary([run], "train", 1.3)[1]
   with pytest.raises(ValueError, match="r.json: not a bench_train.py --record file with a 'rollout'"):
     pool.read_run(str(path), "rollout")
   (tmp_path / "bad.json").write_text('{"machine": \n ]')
