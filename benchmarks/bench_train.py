@@ -43,10 +43,11 @@ Paper-size model (LSTM 1024, D = 32, H = 8, M = 8, |F_s| = 64) on the paper's
     step in a tight loop, for the main job and for its paper-size model (`--loop_steps`).
 
 `--record RUN.json` also writes the run's numbers (every round's factors, the intervals, the
-GEMM rates, `host.numerics()`, the checkout's commit, the printed lines) atomically as JSON. One run's interval covers
-its own rounds, not the machine's drift between runs, which moved a run's median by more than
-that interval's width (docs/performance.md, fourteenth and twenty-fourth rounds); pool several
-runs with `python benchmarks/pool_bench.py RUN ...` for an interval over runs.
+GEMM rates, `host.numerics()`, the checkout's commit, the printed lines) atomically as JSON.
+One run's interval covers its own rounds, not the machine's drift between runs, which moved a
+run's median by more than that interval's width (docs/performance.md, fourteenth and
+twenty-fourth rounds); pool several runs with `python benchmarks/pool_bench.py RUN ...` for an
+interval over runs.
 
 FLOPs are analytic: XLA's cost analysis counts a scan body once.
 """
@@ -412,6 +413,8 @@ def main():
                   help="also write the run's numbers as JSON here (benchmarks/pool_bench.py pools runs)")
   ap.add_argument("--loop_steps", type=int, default=200, help="steps of each loop measurement (0: skip)")
   args = ap.parse_args()
+  if args.record and not Path(args.record).resolve().parent.is_dir():
+    ap.error(f"--record {args.record}: its folder {Path(args.record).resolve().parent} does not exist")
   # As the experiment mains run (config.reuse_host_memory), before any JAX computation.
   hostmem = {} if args.no_reuse_host_memory else host.reuse_host_memory()
   mof = False if args.no_multi_output_fusion else host.fuse_multi_output()
