@@ -509,8 +509,9 @@ def main():
        f"compiled temp {roll_mem:.0f} MiB; {faults['rollout']:.0f} page faults/call")
   gemm = {}
   for shape in ((tb, h, 4 * h), (tb, 4 * h, h), (h, tb, 4 * h), (rb, h, 4 * h)):
-    gemm["x".join(map(str, shape))] = 2 * shape[0] * shape[1] * shape[2] / matmul_seconds(*shape) / 1e9
-    emit(f"matmul : {shape[0]}x{shape[1]}x{shape[2]}: {gemm['x'.join(map(str, shape))]:.0f} GFLOP/s")
+    name = "x".join(map(str, shape))
+    gemm[name] = 2 * shape[0] * shape[1] * shape[2] / matmul_seconds(*shape) / 1e9
+    emit(f"matmul : {name}: {gemm[name]:.0f} GFLOP/s")
   if not args.skip_main_job:
     emit(bench_main_job(max(5, args.steps)))
   if not args.skip_rnn:

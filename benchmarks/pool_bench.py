@@ -35,14 +35,10 @@ _T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 
          2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
 
 _DEVICE = re.compile(r"^device: (.*?)  jax ")
-_WORK = {
-    "train": re.compile(r"^train\s*:.*?\(([\d.]+) ms/step\); floor [\d /]+ ms: ([\d.]+)x / [\d.]+x / "
-                        r"[\d.]+x the floor \(medians of (\d+) paired rounds; 95 % bootstrap "
-                        r"interval of the N-frame median ([\d.]+)-([\d.]+)x"),
-    "rollout": re.compile(r"^rollout:.*?: ([\d.]+) ms, .*?floor [\d /]+ ms: ([\d.]+)x / [\d.]+x / "
-                          r"[\d.]+x the floor \(medians of (\d+) paired rounds; 95 % bootstrap "
-                          r"interval of the N-frame median ([\d.]+)-([\d.]+)x"),
-}
+_FACTORS = (r" floor [\d /]+ ms: ([\d.]+)x / [\d.]+x / [\d.]+x the floor \(medians of (\d+) paired "
+            r"rounds; 95 % bootstrap interval of the N-frame median ([\d.]+)-([\d.]+)x")
+_WORK = {"train": re.compile(r"^train\s*:.*?\(([\d.]+) ms/step\);" + _FACTORS),
+         "rollout": re.compile(r"^rollout:.*?: ([\d.]+) ms, .*?;" + _FACTORS)}
 
 
 class Run(NamedTuple):
