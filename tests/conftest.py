@@ -18,6 +18,9 @@ experiment.enable_compile_cache({})
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))   # tests/mutants.py
+# `pytest --jax-times=N`: each test's JAX tracing, lowering and compile time (tests/jax_times.py).
+from jax_times import (pytest_addoption, pytest_configure, pytest_runtest_logreport,  # noqa: E402,F401
+                       pytest_runtest_makereport, pytest_runtest_setup, pytest_terminal_summary)
 SHARED_DATA = pathlib.Path(os.environ.get("STYLEPRED_SHARED_DATA", ROOT.parent / "shared" / "data"))
 
 

@@ -162,3 +162,28 @@ def test_phases_come_from_the_op_names_of_a_compiled_train_step():
   assert prof.phase_of("jit(f)/transpose(jvp())/dot_general") == "backward"
   assert prof.phase_of("jit(f)/jvp(Model.step)/tanh") == "forward"
   assert prof.phase_of("jit(f)/sub") == "update"
+
+
+def test_jax_times_reports_each_tests_compiles_across_xdist_workers(tmp_path):
+  """`pytest --jax-times=N` (tests/jax_times.py) under two xdist workers: the test that jits
+  a new function shows its compile, the one that does not shows none, and each file's totals."""
+  import os
+  import subprocess
+  import sys
+  (tmp_path / "pytest.ini").write_text("[pytest]\n")
+  (tmp_path / "test_a.py").write_text(
+      "import jax, jax.numpy as jnp\n"
+      "def test_jits():\n    assert float(jax.jit(lambda x: jnp.sin(x) * 3)(jnp.ones(7))[0]) > 2\n")
+  (tmp_path / "test_b.py").write_text("def test_plain():\n    assert 1 + 1 == 2\n")
+  env = dict(os.environ, PYTHONPATH=str(pathlib.Path(__file__).resolve().parent), JAX_PLATFORMS="cpu")
+  out = subprocess.run([sys.executable, "-m", "pytest", "-p", "jax_times", "--jax-times=5", "-n", "2",
+                        "-p", "no:cacheprovider", "-q"], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=300)
+  assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+  rows = {line.split()[-1]: line.split() for line in out.stdout.splitlines()
+          if line.endswith(("test_jits", "test_plain", ".py", "tests")) and line.split()[0][0].isdigit()}
+  wall, trace, lower, xla, compiles, hits = rows["test_a.py::test_jits"][:6]
+  assert int(compiles) >= 1 and float(xla) > 0 and float(wall) >= float(xla)
+  assert rows["test_b.py::test_plain"][4] == "0"
+  assert rows["test_a.py"][4] == compiles and rows["test_b.py"][4] == "0"
+  assert "JAX time of the 2 slowest of 2 tests" in out.stdout and "all 2 tests" in out.stdout

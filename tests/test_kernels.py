@@ -17,9 +17,12 @@ LAYOUT = paper_layout([f"j{i}" for i in range(25)])
 
 def _max_err(a, b):
   """Largest leafwise max|x - y| / max(1, max|x|): absolute below 1, relative to the leaf's
-  scale above (gradients summed over many tokens reach ~1e2, where float32 rounding is ~1e-5)."""
-  return max(float(jnp.max(jnp.abs(x - y)) / jnp.maximum(1.0, jnp.max(jnp.abs(x)))) for x, y in
-             zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+  scale above (gradients summed over many tokens reach ~1e2, where float32 rounding is ~1e-5).
+  In numpy, in float64 (eager jnp would compile each op for each leaf's shape); a NaN
+  anywhere gives NaN, which fails every `< tol`."""
+  err = lambda x, y: np.max(np.abs(x - y), initial=0.0) / np.fmax(1.0, np.max(np.abs(x), initial=0.0))
+  return float(np.max([err(np.asarray(x, np.float64), np.asarray(y, np.float64)) for x, y in
+                       zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b))]))
 
 
 @pytest.mark.parametrize("products", kernels.PRODUCTS)
@@ -133,6 +136,13 @@ def test_model_fast_equals_plain_and_loads_plain_params(over):
   assert _max_err(a, b) < 1e-5
 
 
+def _carry_shapes(model, num_cond: int):
+  """The rollout carry's tree of shapes, traced without compiling (eager, the model's
+  initialisation compiles each of its ops on its own: seconds of the suite)."""
+  return jax.eval_shape(lambda: model.apply(model.init(jax.random.PRNGKey(3), jnp.zeros((1, num_cond, LAYOUT.dim))),
+                                            jnp.zeros((2, num_cond, LAYOUT.dim)), method="init_carry"))
+
+
 def _assert_rollout_equals_window_rollout(fast, num_cond: int):
   """`fast`'s stateful rollout == the plain window-model rollout of the same module (each
   window re-encoded): predictions, recon and kl (deterministic and sampled), and gradients,
@@ -151,8 +161,8 @@ def _assert_rollout_equals_window_rollout(fast, num_cond: int):
   jitted = lambda f: jax.jit(f)(params)
   for train in (False, True):
     assert _max_err(*[jitted(lambda p, m=m: run(m, p, train)) for m in (fast, window)]) < 1e-5
-  one = lambda m: jitted(lambda p: rollout(m, p, seed, 1)[0])      # a one-step rollout: the last step only
-  assert one(fast).shape == (3, 1, LAYOUT.dim) and _max_err(one(fast), one(window)) < 1e-5
+  one = [jitted(lambda p, m=m: rollout(m, p, seed, 1)[0]) for m in (fast, window)]   # the last step only
+  assert one[0].shape == (3, 1, LAYOUT.dim) and _max_err(*one) < 1e-5
   assert rollout(fast, params, seed, 0)[0].shape == (3, 0, LAYOUT.dim)     # no step: no peel
   # recon too: with the pipeline, `finish` decodes every step's f_s at once after the scan
   g = lambda m: jitted(jax.grad(lambda p: sum(jnp.sum(jnp.sin(a)) for a in run(m, p, True)[:2])))
@@ -162,8 +172,7 @@ def _assert_rollout_equals_window_rollout(fast, num_cond: int):
 def test_cached_rollout_equals_window_rollout_and_gradients():
   """The frame cache in the carry (one new frame encoded per step) == re-encoding each window."""
   fast, _ = _models()
-  assert "lstm" not in fast.apply(fast.init(jax.random.PRNGKey(3), jnp.zeros((1, 5, LAYOUT.dim))),
-                                  jnp.zeros((2, 5, LAYOUT.dim)), method="init_carry")
+  assert "lstm" not in _carry_shapes(fast, 5)
   _assert_rollout_equals_window_rollout(fast, 5)
 
 
@@ -214,8 +223,7 @@ def test_pipelined_rollout_equals_window_rollout(monkeypatch, num_cond):
   fast, _ = _models(num_cond=num_cond)
   assert fast.finishes_steps and not fast.clone(stateful=False).finishes_steps
   assert fast.peels_last_step                          # the rollouts below end with step(last=True)
-  assert "lstm" in fast.apply(fast.init(jax.random.PRNGKey(3), jnp.zeros((1, num_cond, LAYOUT.dim))),
-                              jnp.zeros((2, num_cond, LAYOUT.dim)), method="init_carry")
+  assert "lstm" in _carry_shapes(fast, num_cond)
   _assert_rollout_equals_window_rollout(fast, num_cond)
 
 
