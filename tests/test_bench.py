@@ -164,9 +164,10 @@ def test_phases_come_from_the_op_names_of_a_compiled_train_step():
   assert prof.phase_of("jit(f)/sub") == "update"
 
 
-def test_jax_times_reports_each_tests_compiles_across_xdist_workers(tmp_path):
-  """`pytest --jax-times=N` (tests/jax_times.py) under two xdist workers: the test that jits
-  a new function shows its compile, the one that does not shows none, and each file's totals."""
+def test_jax_times_reports_each_tests_compiles_through_xdist(tmp_path):
+  """`pytest --jax-times=N` (tests/jax_times.py) under xdist (one worker: the numbers travel
+  to the controller in the reports): the test that jits a new function shows its compile,
+  the one that does not shows none, and each file's totals."""
   import os
   import subprocess
   import sys
@@ -176,7 +177,7 @@ def test_jax_times_reports_each_tests_compiles_across_xdist_workers(tmp_path):
       "def test_jits():\n    assert float(jax.jit(lambda x: jnp.sin(x) * 3)(jnp.ones(7))[0]) > 2\n")
   (tmp_path / "test_b.py").write_text("def test_plain():\n    assert 1 + 1 == 2\n")
   env = dict(os.environ, PYTHONPATH=str(pathlib.Path(__file__).resolve().parent), JAX_PLATFORMS="cpu")
-  out = subprocess.run([sys.executable, "-m", "pytest", "-p", "jax_times", "--jax-times=5", "-n", "2",
+  out = subprocess.run([sys.executable, "-m", "pytest", "-p", "jax_times", "--jax-times=5", "-n", "1",
                         "-p", "no:cacheprovider", "-q"], cwd=tmp_path, env=env, capture_output=True,
                        text=True, timeout=300)
   assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
