@@ -1,5 +1,5 @@
 """`pytest --jax-times=N`: where the suite's time goes inside JAX (docs/performance.md,
-"Where the suite's time goes").
+twenty-sixth round).
 
 Per test, in the test's own process, from `jax.monitoring`'s duration events: tracing to
 jaxprs (top-level traces only, as JAX records them), lowering to MLIR, and XLA compiles or
